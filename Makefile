@@ -1,0 +1,45 @@
+# lanempc: every check in one command (`make test`), plus helpers.
+# Needs only the Rust toolchain and Python 3 (>= 3.9; 3.11 tested).
+
+PYTHON ?= python3
+VENV   := .venv
+VPY    := $(VENV)/bin/python
+
+.PHONY: help test fmt fmt-check clippy cargo-test py-test venv bench run fixtures
+
+help: ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "}; {printf "  make %-11s %s\n", $$1, $$2}'
+
+test: fmt-check clippy cargo-test py-test ## every check: fmt, clippy -D warnings, cargo tests (incl. doc tests), pytest
+
+fmt: ## format the Rust code
+	cargo fmt --all
+
+fmt-check:
+	cargo fmt --all -- --check
+
+clippy:
+	cargo clippy --workspace --all-targets -- -D warnings
+
+cargo-test:
+	cargo test --workspace
+
+$(VPY):
+	$(PYTHON) -m venv $(VENV)
+	$(VPY) -m pip install --upgrade pip
+
+venv: $(VPY) ## create .venv and install lanempc (editable) with its test extras
+	$(VPY) -m pip install -e '.[test]'
+
+py-test: venv
+	$(VPY) -m pytest -q
+
+bench: ## criterion benchmarks (cargo bench -p benches)
+	cargo bench -p benches
+
+run: ## the main job: the seed experiment
+	cargo run --release -p testbed
+
+fixtures: $(VPY) ## regenerate the reference fixtures from the peer libraries
+	$(VPY) -m pip install -e '.[fixtures]'
+	for s in scripts/fixtures/*.py; do $(VPY) $$s || exit 1; done

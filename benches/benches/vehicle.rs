@@ -1,0 +1,11 @@
+//! Vehicle model benchmarks.
+#![allow(missing_docs)]
+
+use criterion::{criterion_group, criterion_main, Criterion};
+
+fn placeholder(c: &mut Criterion) {
+    c.bench_function("noop", |b| b.iter(|| std::hint::black_box(1.0_f64).sqrt()));
+}
+
+criterion_group!(benches, placeholder);
+criterion_main!(benches);

@@ -1,0 +1,1 @@
+//! Criterion benchmarks for lanempc live in `benches/benches/`; run `cargo bench -p benches`.

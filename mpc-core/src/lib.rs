@@ -1,0 +1,12 @@
+//! Lane-keeping controllers: the lateral LTV-MPC solved with `clarabel`, and
+//! the baselines PID, Stanley, pure pursuit and LQR, all behind one
+//! [`Controller`] interface.
+//!
+//! Conventions follow `vehicle-models`: SI units, radians, ISO vehicle frame
+//! (x forward, y left), lateral error and steering positive to the left.
+
+pub mod controller;
+mod error;
+
+pub use controller::{Command, Controller, Diagnostics, SolveStatus, VehicleState};
+pub use error::MpcError;

@@ -1,0 +1,3 @@
+"""Type stub for the compiled module ``lanempc._lanempc``."""
+
+__version__: str
