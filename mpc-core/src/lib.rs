@@ -7,6 +7,13 @@
 
 pub mod controller;
 mod error;
+pub mod lqr;
+pub mod mpc;
+pub mod pid;
+pub mod pure_pursuit;
+pub mod riccati;
+pub mod speed;
+pub mod stanley;
 
 pub use controller::{Command, Controller, Diagnostics, SolveStatus, VehicleState};
 pub use error::MpcError;
