@@ -1,1 +1,0 @@
-//! Placeholder: being written (see the vehicle-models issue).
