@@ -1,0 +1,264 @@
+//! Condensed formulation: the states are eliminated, the decision variables
+//! are the (blocked) steering inputs plus one lane slack per stage.
+//!
+//! Condensing costs `O(N² n_x²)`: the Hessian column `j` comes from one
+//! forward sweep of `Γ_{k,j} = ∂x_{k+1}/∂δ_j` and one backward adjoint sweep
+//! `λ_k = W_k Γ_{k,j} + A_{k+1}ᵀ λ_{k+1}`, `H_ij = B_iᵀ λ_i`.
+
+use super::problem::ProblemData;
+use super::qp::{DenseQp, QpSettings};
+use crate::MpcError;
+use nalgebra::{DMatrix, SVector};
+
+/// Preallocated condensed QP (cache + solver).
+#[derive(Debug)]
+pub(crate) struct Condensed<const NX: usize> {
+    n: usize,
+    nb: usize,
+    block_of: Vec<usize>,
+    block_start: Vec<usize>,
+    lanes: bool,
+    /// `gamma[k * n + j] = ∂x_{k+1}/∂δ_j` (zero for j > k).
+    gamma: Vec<SVector<f64, NX>>,
+    xfree: Vec<SVector<f64, NX>>,
+    lam: Vec<SVector<f64, NX>>,
+    h: DMatrix<f64>,
+    g: Vec<f64>,
+    pub(crate) qp: DenseQp,
+}
+
+impl<const NX: usize> Condensed<NX> {
+    /// `blocks`: block lengths (empty = none); `lanes`: add slacks and lane rows.
+    pub(crate) fn new(
+        n: usize,
+        blocks: &[usize],
+        lanes: bool,
+        settings: &QpSettings,
+    ) -> Result<Self, MpcError> {
+        let mut block_of = Vec::with_capacity(n);
+        let mut block_start = Vec::new();
+        if blocks.is_empty() {
+            for k in 0..n {
+                block_of.push(k);
+                block_start.push(k);
+            }
+        } else {
+            for (b, &len) in blocks.iter().enumerate() {
+                block_start.push(block_of.len());
+                for _ in 0..len {
+                    block_of.push(b);
+                }
+            }
+        }
+        if block_of.len() != n {
+            return Err(MpcError::InvalidConfig(
+                "move blocking does not cover the horizon".into(),
+            ));
+        }
+        let nb = block_start.len();
+        let ns = if lanes { n } else { 0 };
+        let nv = nb + ns;
+        let m = 2 * nb + if lanes { 3 * n } else { 0 };
+        let mut pat = DMatrix::from_element(m, nv, false);
+        let mut lo = vec![0.0; m];
+        let mut up = vec![0.0; m];
+        for b in 0..nb {
+            pat[(b, b)] = true;
+            pat[(nb + b, b)] = true;
+            if b > 0 {
+                pat[(nb + b, b - 1)] = true;
+            }
+        }
+        if lanes {
+            for k in 0..n {
+                let r_up = 2 * nb + k;
+                let r_lo = 2 * nb + n + k;
+                let r_s = 2 * nb + 2 * n + k;
+                for b in 0..=block_of[k] {
+                    pat[(r_up, b)] = true;
+                    pat[(r_lo, b)] = true;
+                }
+                pat[(r_up, nb + k)] = true;
+                pat[(r_lo, nb + k)] = true;
+                pat[(r_s, nb + k)] = true;
+                lo[r_up] = f64::NEG_INFINITY;
+                up[r_lo] = f64::INFINITY;
+                up[r_s] = f64::INFINITY;
+            }
+        }
+        let qp = DenseQp::new(nv, ns, Some(&pat), m, &lo, &up, settings)?;
+        // Constant part of A.
+        let mut this = Self {
+            n,
+            nb,
+            block_of,
+            block_start,
+            lanes,
+            gamma: vec![SVector::zeros(); n * n],
+            xfree: vec![SVector::zeros(); n],
+            lam: vec![SVector::zeros(); n],
+            h: DMatrix::zeros(n, n),
+            g: vec![0.0; n],
+            qp,
+        };
+        this.fill_constant_a();
+        Ok(this)
+    }
+
+    fn fill_constant_a(&mut self) {
+        let nb = self.nb;
+        let n = self.n;
+        let lanes = self.lanes;
+        let a = self.qp.a_mut();
+        a.fill(0.0);
+        for b in 0..nb {
+            a[(b, b)] = 1.0;
+            a[(nb + b, b)] = 1.0;
+            if b > 0 {
+                a[(nb + b, b - 1)] = -1.0;
+            }
+        }
+        if lanes {
+            for k in 0..n {
+                a[(2 * nb + k, nb + k)] = -1.0;
+                a[(2 * nb + n + k, nb + k)] = 1.0;
+                a[(2 * nb + 2 * n + k, nb + k)] = 1.0;
+            }
+        }
+    }
+
+    /// Build the QP numbers for `d` into the dense QP (no allocation).
+    pub(crate) fn build(&mut self, d: &ProblemData<'_, NX>) {
+        let n = self.n;
+        let st = d.stages;
+        // Free response.
+        let mut x = d.x0;
+        for k in 0..n {
+            x = st[k].a * x + st[k].w;
+            self.xfree[k] = x;
+        }
+        // Sensitivities Γ.
+        for j in 0..n {
+            self.gamma[j * n + j] = st[j].b;
+            for k in j + 1..n {
+                self.gamma[k * n + j] = st[k].a * self.gamma[(k - 1) * n + j];
+            }
+        }
+        // Full-input Hessian by adjoint sweeps.
+        for j in 0..n {
+            let mut lam = SVector::<f64, NX>::zeros();
+            for k in (0..n).rev() {
+                let next = if k + 1 < n {
+                    st[k + 1].a.transpose() * lam
+                } else {
+                    SVector::zeros()
+                };
+                lam = if k >= j {
+                    d.weight(k) * self.gamma[k * n + j] + next
+                } else {
+                    next
+                };
+                self.lam[k] = lam;
+            }
+            for i in 0..=j {
+                let v = st[i].b.dot(&self.lam[i]);
+                self.h[(i, j)] = v;
+                self.h[(j, i)] = v;
+            }
+        }
+        // Linear term.
+        let mut mu = SVector::<f64, NX>::zeros();
+        for k in (0..n).rev() {
+            let next = if k + 1 < n {
+                st[k + 1].a.transpose() * mu
+            } else {
+                SVector::zeros()
+            };
+            mu = d.weight(k) * (self.xfree[k] - d.x_ref(k)) + next;
+            self.g[k] = st[k].b.dot(&mu);
+        }
+        // Input costs.
+        for i in 0..n {
+            self.h[(i, i)] += d.r_ff + if i + 1 < n { 2.0 } else { 1.0 } * d.r_dd;
+            if i + 1 < n {
+                self.h[(i, i + 1)] -= d.r_dd;
+                self.h[(i + 1, i)] -= d.r_dd;
+            }
+            self.g[i] -= d.r_ff * st[i].delta_ref;
+        }
+        self.g[0] -= d.r_dd * d.u_prev;
+
+        // Blocked Hessian / gradient.
+        let nb = self.nb;
+        {
+            let p = self.qp.p_mut();
+            p.fill(0.0);
+            for j in 0..n {
+                let bj = self.block_of[j];
+                for i in 0..n {
+                    p[(self.block_of[i], bj)] += self.h[(i, j)];
+                }
+            }
+            if let Some(l) = d.lane {
+                for k in 0..n {
+                    p[(nb + k, nb + k)] = l.l2;
+                }
+            }
+        }
+        {
+            let q = self.qp.q_mut();
+            q.fill(0.0);
+            for i in 0..n {
+                q[self.block_of[i]] += self.g[i];
+            }
+            if let Some(l) = d.lane {
+                for k in 0..n {
+                    q[nb + k] = 0.5 * l.l1;
+                }
+            }
+        }
+        // Bounds.
+        for b in 0..nb {
+            let kb = self.block_start[b];
+            let rb = d.rate_bound(kb);
+            let (lo_r, up_r) = if b == 0 {
+                (d.u_prev - rb, d.u_prev + rb)
+            } else {
+                (-rb, rb)
+            };
+            self.qp.l_mut()[b] = -d.steer_max;
+            self.qp.u_mut()[b] = d.steer_max;
+            self.qp.l_mut()[nb + b] = lo_r;
+            self.qp.u_mut()[nb + b] = up_r;
+        }
+        if let (true, Some(l)) = (self.lanes, d.lane) {
+            for k in 0..n {
+                let r_up = 2 * nb + k;
+                let r_lo = 2 * nb + n + k;
+                let r_s = 2 * nb + 2 * n + k;
+                let ef = self.xfree[k][d.ey];
+                {
+                    let a = self.qp.a_mut();
+                    for b in 0..nb {
+                        a[(r_up, b)] = 0.0;
+                        a[(r_lo, b)] = 0.0;
+                    }
+                    for j in 0..=k {
+                        let gy = self.gamma[k * n + j][d.ey];
+                        let b = self.block_of[j];
+                        a[(r_up, b)] += gy;
+                        a[(r_lo, b)] += gy;
+                    }
+                }
+                self.qp.u_mut()[r_up] = l.margin - ef;
+                self.qp.l_mut()[r_lo] = -l.margin - ef;
+                self.qp.l_mut()[r_s] = 0.0;
+            }
+        }
+    }
+
+    /// QP variable index holding the input of stage `k`.
+    pub(crate) fn block_index(&self, k: usize) -> usize {
+        self.block_of[k]
+    }
+}
