@@ -1,5 +1,25 @@
-//! Continuous-time vehicle models, each implementing [`Model`](crate::Model)
-//! with analytic Jacobians.
+//! Continuous-time vehicle models, each implementing [`Model`] with analytic
+//! Jacobians.
+//!
+//! ```
+//! use nalgebra::SVector;
+//! use vehicle_models::models::{st, LateralErrorModel, SingleTrack};
+//! use vehicle_models::{Model, VehicleParams};
+//!
+//! // CommonRoad ST (BMW 320i) driving straight at 15 m/s, steering left.
+//! let m = SingleTrack::new(VehicleParams::bmw_320i());
+//! let mut x = SVector::<f64, 7>::zeros();
+//! x[st::V] = 15.0;
+//! let f = m.derivatives(&x, &SVector::<f64, 2>::new(0.15, 0.0));
+//! assert_eq!(f[st::SX], 15.0);
+//! assert_eq!(f[st::DELTA], 0.15);
+//!
+//! // Lateral-error model at 5 m/s: a left steering angle pushes e_y left.
+//! let le = LateralErrorModel::new(VehicleParams::f1tenth(), 5.0)?;
+//! let (_a, b, _e) = le.matrices();
+//! assert!(b[1] > 0.0 && b[3] > 0.0);
+//! # Ok::<(), vehicle_models::VehicleError>(())
+//! ```
 //!
 //! | model | state | input | reference |
 //! |---|---|---|---|
