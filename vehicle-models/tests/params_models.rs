@@ -540,3 +540,20 @@ fn non_finite_state_or_input_is_an_error_not_a_panic() {
         Err(VehicleError::NonFinite { what: "derivative" })
     );
 }
+
+/// Below 0.1 m/s the ST model's first five derivatives are those of the
+/// kinematic CoG model; at and above it they are not.
+#[test]
+fn single_track_low_speed_uses_kinematic_cog_model() {
+    let p = VehicleParams::ford_escort();
+    let st_m = SingleTrack::new(p);
+    let cog = KinematicBicycleCog::try_new(p).unwrap();
+    let u = SVector::<f64, 2>::new(0.1, 1.0);
+    for (v, low) in [(0.05, true), (-0.099, true), (0.1, false), (3.0, false)] {
+        let x = SVector::<f64, 7>::from([1.0, 2.0, 0.3, v, 0.4, 0.2, 0.1]);
+        let f = st_m.derivatives(&x, &u);
+        let g = cog.derivatives(&x.fixed_rows::<5>(0).into_owned(), &u);
+        let same = (0..5).all(|i| (f[i] - g[i]).abs() < 1e-15);
+        assert_eq!(same, low, "v = {v}");
+    }
+}
