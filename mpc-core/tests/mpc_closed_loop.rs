@@ -5,9 +5,7 @@
 //! commanded steering never violates its angle and rate limits.
 #![allow(clippy::unwrap_used)]
 
-use mpc_core::mpc::{
-    Discretization, Formulation, LateralMpc, MpcConfig, PredictionModel,
-};
+use mpc_core::mpc::{Discretization, Formulation, LateralMpc, MpcConfig, PredictionModel};
 use mpc_core::{Controller, SolveStatus, VehicleState};
 use nalgebra::SVector;
 use vehicle_models::actuators::{SteeringActuator, SteeringConfig};
@@ -168,7 +166,10 @@ fn constant_radius_curve_tracks() {
         assert!(tail < 0.03, "{name}: e_y tail {tail}");
         // Steady steering close to the kinematic + understeer feedforward.
         let st_end = *tr.steer_cmd.last().unwrap();
-        assert!(st_end > 0.0 && st_end < cfg.steer_max, "{name}: steer {st_end}");
+        assert!(
+            st_end > 0.0 && st_end < cfg.steer_max,
+            "{name}: steer {st_end}"
+        );
     }
 }
 

@@ -33,17 +33,19 @@
 //! variables; see the `mpc` benchmark in `benches/` for the measured step
 //! times of both formulations.
 
-pub mod condensed;
+mod condensed;
 pub mod config;
 pub mod model;
 pub mod problem;
 pub mod qp;
-pub mod sparse;
+mod sparse;
 
 pub use config::{
     Discretization, Formulation, LaneBounds, MpcConfig, MpcWeights, PredictionModel,
     MAX_DELAY_STEPS,
 };
+pub use model::{DynamicErrorModel, KinematicErrorModel, Stage};
+pub use problem::{LaneData, ProblemData};
 pub use qp::{DenseQp, QpResult, QpSettings, QpStatus, SparseQp};
 
 use crate::controller::{Command, Controller, Diagnostics, SolveStatus, VehicleState};
@@ -51,9 +53,8 @@ use crate::riccati::dare;
 use crate::speed::{curvature_speed_limit, SpeedTracker};
 use crate::MpcError;
 use condensed::Condensed;
-use model::{DynamicErrorModel, ErrorModel, KinematicErrorModel, Stage};
+use model::ErrorModel;
 use nalgebra::{SMatrix, SVector};
-use problem::{LaneData, ProblemData};
 use sparse::Sparse;
 use std::time::Instant;
 use vehicle_models::Path;
@@ -63,11 +64,142 @@ enum Form<const NX: usize> {
     Sparse(Box<Sparse<NX>>),
 }
 
+/// The horizon QP of one formulation, usable on its own: give it the stage
+/// data of a step ([`ProblemData`]) and get the optimal steering sequence.
+/// `NX` is the state size (3 kinematic, 4 dynamic). The `LateralMpc`
+/// controller uses exactly this type.
+pub struct HorizonQp<const NX: usize> {
+    form: Form<NX>,
+    n: usize,
+    lanes: bool,
+    u: Vec<f64>,
+}
+
+impl<const NX: usize> std::fmt::Debug for HorizonQp<NX> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HorizonQp")
+            .field("nx", &NX)
+            .field("horizon", &self.n)
+            .field("lanes", &self.lanes)
+            .finish()
+    }
+}
+
+impl<const NX: usize> HorizonQp<NX> {
+    /// Preallocate the QP for `horizon` stages, with or without lane slacks.
+    pub fn new(
+        formulation: &Formulation,
+        horizon: usize,
+        lanes: bool,
+        settings: &QpSettings,
+    ) -> Result<Self, MpcError> {
+        if horizon == 0 {
+            return Err(MpcError::InvalidConfig("horizon must be >= 1".into()));
+        }
+        let form = match formulation {
+            Formulation::Condensed { move_blocking } => Form::Condensed(Box::new(Condensed::new(
+                horizon,
+                move_blocking,
+                lanes,
+                settings,
+            )?)),
+            Formulation::Sparse => Form::Sparse(Box::new(Sparse::new(horizon, lanes, settings)?)),
+        };
+        Ok(Self {
+            form,
+            n: horizon,
+            lanes,
+            u: vec![0.0; horizon],
+        })
+    }
+
+    /// Build and solve. On a usable status the per-stage inputs are in
+    /// [`HorizonQp::inputs`] (radians). Errors when `data` does not match the
+    /// structure (stage count, lane bounds present or not).
+    pub fn solve(&mut self, data: &ProblemData<'_, NX>) -> Result<(QpStatus, u32), MpcError> {
+        if data.stages.len() != self.n {
+            return Err(MpcError::InvalidConfig(format!(
+                "horizon QP built for {} stages, got {}",
+                self.n,
+                data.stages.len()
+            )));
+        }
+        if data.lane.is_some() != self.lanes || data.ey >= NX {
+            return Err(MpcError::InvalidConfig(
+                "horizon QP: lane bounds / e_y index do not match the structure".into(),
+            ));
+        }
+        let n = self.n;
+        Ok(match &mut self.form {
+            Form::Condensed(c) => {
+                c.build(data);
+                let r = c.qp.solve();
+                let (st, it) = (r.status, r.iterations);
+                if st.is_usable() {
+                    let x = c.qp.solution();
+                    for (k, u) in self.u.iter_mut().enumerate() {
+                        *u = x[c.block_index(k)];
+                    }
+                }
+                (st, it)
+            }
+            Form::Sparse(sp) => {
+                sp.build(data);
+                let r = sp.qp.solve();
+                let (st, it) = (r.status, r.iterations);
+                if st.is_usable() {
+                    self.u.copy_from_slice(&r.x[..n]);
+                }
+                (st, it)
+            }
+        })
+    }
+
+    /// Solve the condensed QP with `clarabel` only (fast path skipped), to
+    /// compare both paths; the sparse formulation always uses `clarabel`.
+    pub fn solve_interior_point(
+        &mut self,
+        data: &ProblemData<'_, NX>,
+    ) -> Result<(QpStatus, u32), MpcError> {
+        if let Form::Condensed(c) = &mut self.form {
+            if data.stages.len() != self.n || data.lane.is_some() != self.lanes || data.ey >= NX {
+                return Err(MpcError::InvalidConfig(
+                    "horizon QP: data does not match the structure".into(),
+                ));
+            }
+            c.build(data);
+            let r = c.qp.solve_clarabel();
+            let (st, it) = (r.status, r.iterations);
+            if st.is_usable() {
+                let x = c.qp.solution();
+                for (k, u) in self.u.iter_mut().enumerate() {
+                    *u = x[c.block_index(k)];
+                }
+            }
+            return Ok((st, it));
+        }
+        self.solve(data)
+    }
+
+    /// Optimal steering per stage of the last usable solve, radians.
+    pub fn inputs(&self) -> &[f64] {
+        &self.u
+    }
+
+    /// The dense QP of the condensed formulation (None for sparse).
+    pub fn dense_qp(&self) -> Option<&DenseQp> {
+        match &self.form {
+            Form::Condensed(c) => Some(&c.qp),
+            Form::Sparse(_) => None,
+        }
+    }
+}
+
 /// The model-specific engine (generic over the state size).
 struct Engine<const NX: usize, M: ErrorModel<NX>> {
     cfg: MpcConfig,
     model: M,
-    form: Form<NX>,
+    qp: HorizonQp<NX>,
     stages: Vec<Stage<NX>>,
     delay_stage: Stage<NX>,
     q_diag: SVector<f64, NX>,
@@ -100,13 +232,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             ..QpSettings::default()
         };
         let lanes = cfg.lane_bounds.is_some();
-        let form =
-            match &cfg.formulation {
-                Formulation::Condensed { move_blocking } => Form::Condensed(Box::new(
-                    Condensed::new(n, move_blocking, lanes, &settings)?,
-                )),
-                Formulation::Sparse => Form::Sparse(Box::new(Sparse::new(n, lanes, &settings)?)),
-            };
+        let horizon_qp = HorizonQp::new(&cfg.formulation, n, lanes, &settings)?;
         let q_diag = M::q_diag(&cfg.weights);
         let speed = SpeedTracker::new(cfg.speed)?;
         let diag = Diagnostics {
@@ -117,7 +243,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         };
         Ok(Self {
             model,
-            form,
+            qp: horizon_qp,
             stages: vec![Stage::default(); n],
             delay_stage: Stage::default(),
             q_diag,
@@ -322,29 +448,10 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             lane,
         };
 
-        let (status, iterations) = match &mut self.form {
-            Form::Condensed(c) => {
-                c.build(&data);
-                let r = c.qp.solve();
-                let (st, it) = (r.status, r.iterations);
-                if st.is_usable() {
-                    let x = c.qp.solution();
-                    for (k, u) in self.plan.iter_mut().enumerate() {
-                        *u = x[c.block_index(k)];
-                    }
-                }
-                (st, it)
-            }
-            Form::Sparse(sp) => {
-                sp.build(&data);
-                let r = sp.qp.solve();
-                let (st, it) = (r.status, r.iterations);
-                if st.is_usable() {
-                    self.plan.copy_from_slice(&r.x[..n]);
-                }
-                (st, it)
-            }
-        };
+        let (status, iterations) = self.qp.solve(&data)?;
+        if status.is_usable() {
+            self.plan.copy_from_slice(self.qp.inputs());
+        }
         let mut solve_status = match status {
             QpStatus::Unconstrained => SolveStatus::Unconstrained,
             QpStatus::Solved => SolveStatus::Solved,
