@@ -96,7 +96,11 @@ fn check_limits(tr: &Trace, cfg: &MpcConfig, dt: f64, first: f64) {
 }
 
 fn configs() -> Vec<(&'static str, MpcConfig)> {
-    let base = MpcConfig::default();
+    // No wall-clock budget in tests: the outcome must not depend on timing.
+    let base = MpcConfig {
+        time_budget_s: f64::INFINITY,
+        ..MpcConfig::default()
+    };
     vec![
         ("kinematic/distance/condensed", base.clone()),
         (
@@ -179,6 +183,7 @@ fn tight_rate_limit_is_never_exceeded() {
     let dt = 0.02;
     let cfg = MpcConfig {
         steer_rate_max: 0.5,
+        time_budget_s: f64::INFINITY,
         ..MpcConfig::default()
     };
     let mut mpc = LateralMpc::new(cfg.clone()).unwrap();
