@@ -19,7 +19,8 @@
 //!
 //! # Waypoint input rules
 //!
-//! Non-finite coordinates are rejected with [`VehicleError::Geometry`].
+//! Non-finite coordinates, and coordinates beyond ±1e100 m (whose squares
+//! would overflow), are rejected with [`VehicleError::Geometry`].
 //! *Consecutive* duplicate points (closer than 1e-9 · (1 + path extent))
 //! are removed; for a closed path the last point is also dropped if it
 //! repeats the first. After that an open path needs at least 2 points and a
@@ -45,6 +46,22 @@
 //! best point lies on the window's edge the window is doubled until it is
 //! interior or covers the path. The window is 2 m by default,
 //! see [`Path::set_search_window`].
+//!
+//! ```
+//! use vehicle_models::Path;
+//! // A closed circle of radius 10 m through 100 waypoints, counter-clockwise.
+//! let pts: Vec<[f64; 2]> = (0..100)
+//!     .map(|i| {
+//!         let a = std::f64::consts::TAU * i as f64 / 100.0;
+//!         [10.0 * a.cos(), 10.0 * a.sin()]
+//!     })
+//!     .collect();
+//! let path = Path::from_waypoints(&pts, true).unwrap();
+//! assert!((path.sample(3.0).curvature - 0.1).abs() < 1e-4);
+//! // A car 0.5 m outside the circle at angle 0, heading north: e_y = −0.5 (right of path).
+//! let f = path.project(10.5, 0.0, std::f64::consts::FRAC_PI_2, None).unwrap();
+//! assert!((f.e_y + 0.5).abs() < 1e-4 && f.e_psi.abs() < 1e-4 && f.s.abs() < 1e-4);
+//! ```
 
 use crate::VehicleError;
 
@@ -81,6 +98,8 @@ pub struct FrenetPose {
 
 /// Sub-intervals of the arc-length table per spline segment.
 const SUB: usize = 16;
+/// Largest accepted waypoint coordinate magnitude, m.
+const MAX_COORD: f64 = 1e100;
 /// Default half-width of the windowed search around a hint, m.
 const DEFAULT_WINDOW: f64 = 2.0;
 
@@ -234,14 +253,22 @@ impl Path {
     /// Rebuilds this path in place from new waypoints (same rules as
     /// [`Path::from_waypoints`]), reusing the internal buffers: no heap
     /// allocation when their capacity suffices (same or fewer points as a
-    /// previous spline build). On error the path is left unchanged if the
-    /// input was rejected during validation.
+    /// previous spline build). On a validation error (bad or too few points)
+    /// the path is left unchanged; should the spline fit itself fail (not
+    /// expected for validated input) the error is returned and the path
+    /// becomes the straight segment from the first to the last point.
     pub fn set_waypoints(&mut self, points: &[[f64; 2]], closed: bool) -> Result<(), VehicleError> {
         if points
             .iter()
             .any(|p| !p[0].is_finite() || !p[1].is_finite())
         {
             return Err(geom("waypoints contain NaN or infinite coordinates"));
+        }
+        if points
+            .iter()
+            .any(|p| p[0].abs() > MAX_COORD || p[1].abs() > MAX_COORD)
+        {
+            return Err(geom("waypoint coordinates beyond 1e100 m"));
         }
         // Duplicate tolerance relative to the extent of the point set.
         let mut ext = 0.0_f64;
@@ -290,7 +317,22 @@ impl Path {
         }
         self.shape = Shape::Spline;
         self.closed = closed;
-        self.fit_spline()?;
+        if let Err(e) = self.fit_spline() {
+            // Not expected for validated input; keep the path usable (a straight
+            // segment from the first to the last point) instead of half-built.
+            let (a, b) = match (self.pts.first(), self.pts.last()) {
+                (Some(a), Some(b)) => (*a, *b),
+                _ => ([0.0, 0.0], [1.0, 0.0]),
+            };
+            let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+            self.shape = Shape::Line {
+                start: a,
+                heading: (b[1] - a[1]).atan2(b[0] - a[0]),
+            };
+            self.closed = false;
+            self.length = if len > 0.0 { len } else { 1.0 };
+            return Err(e);
+        }
         self.build_table();
         Ok(())
     }

@@ -427,6 +427,10 @@ fn bad_input_is_geometry_error() {
         &[[0.0, 0.0], [1.0, 0.0], [0.0, 0.0]],
         true
     )));
+    assert!(is_geometry(Path::from_waypoints(
+        &[[0.0, 0.0], [1e200, 0.0]],
+        false
+    )));
     assert!(is_geometry(Path::straight([0.0, 0.0], 0.0, 0.0)));
     assert!(is_geometry(Path::straight([0.0, f64::NAN], 0.0, 1.0)));
     assert!(is_geometry(Path::circle([0.0, 0.0], -1.0, 0.0, true)));
