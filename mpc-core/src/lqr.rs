@@ -33,6 +33,10 @@
 //! It makes the steady-state lateral error of the linear model on a
 //! constant-curvature path zero (the heading error settles at
 //! `−l_r κ + l_f m v² κ /(C_r L)`). The output is clamped to the steering limits.
+//!
+//! Forward driving only: speeds below `speed_min` (including reverse) use
+//! the gains at `speed_min`. [`Diagnostics::e_y`]/[`Diagnostics::e_psi`] are
+//! at the CoG.
 
 use std::time::Instant;
 

@@ -19,6 +19,8 @@
 //! low pass with time constant `Tf` (backward-Euler discretisation, Åström &
 //! Hägglund, *Advanced PID Control*, §3.3; `Tf = 0` gives the raw backward
 //! difference). So a car left of the path (`e_y > 0`) steers right (`δ < 0`).
+//! The errors are measured at the state's reference point (the CoG in the
+//! test harness); [`Diagnostics::e_y`]/[`Diagnostics::e_psi`] report them.
 //!
 //! # Anti-windup ([`AntiWindup`])
 //!

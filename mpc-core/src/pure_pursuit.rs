@@ -27,7 +27,10 @@
 //! farther than `L_d` from the path, or no path point at distance `L_d` is
 //! found within `4 L_d + |e_y|` of arc length (or one lap of a closed path),
 //! the goal is `sample(s_r + L_d)`. The output is clamped to the steering
-//! limits.
+//! limits. Reverse driving is not supported (negative speeds count as 0).
+//!
+//! [`Diagnostics::e_y`] and [`Diagnostics::e_psi`] are measured at the rear
+//! axle (the controller's reference point).
 
 use std::time::Instant;
 

@@ -287,10 +287,12 @@ fn pid_integral_does_not_wind_up_when_saturated() {
 
 #[test]
 fn pid_anti_windup_reduces_overshoot_in_closed_loop() {
-    // 1 m initial offset saturates the steering; a strong integrator then winds up.
+    // 1.5 m initial offset saturates the steering for a while; a strong
+    // integrator then winds up (measured: none ≈ 0.69 m, clamping ≈ 0.33 m,
+    // back-calculation ≈ 0.21 m of overshoot).
     let cfg = SimConfig::default();
-    let mut sc = straight_offset(1.0, 2.0);
-    sc.duration_s = 12.0;
+    let mut sc = straight_offset(1.5, 2.0);
+    sc.duration_s = 15.0;
     let run_with = |aw| {
         let mut c = Pid::new(PidConfig {
             ki: 1.0,
@@ -309,7 +311,7 @@ fn pid_anti_windup_reduces_overshoot_in_closed_loop() {
     );
     let (o_n, o_c, o_b) = (none.overshoot(), clamp.overshoot(), back.overshoot());
     assert!(
-        o_n > 1.5 * o_c && o_n > 1.5 * o_b,
+        o_n > 1.8 * o_c && o_n > 1.8 * o_b,
         "overshoot none {o_n}, clamp {o_c}, back {o_b}"
     );
     assert!(clamp.final_abs_e_y < 0.02 && back.final_abs_e_y < 0.02);

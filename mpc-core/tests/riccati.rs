@@ -171,3 +171,37 @@ fn zero_q_stable_system_gives_zero_gain() {
     assert!(sol.p.norm() < 1e-14);
     assert!(sol.k.norm() < 1e-14);
 }
+
+mod random {
+    use super::*;
+    use nalgebra::{Matrix3, Matrix3x1};
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        /// For random controllable 3-state systems with Q ≻ 0 the stabilising
+        /// solution exists: the solver must return it, with a small residual,
+        /// a Schur-stable closed loop and P ⪰ Q (P = Q + Acl' P Acl + K'RK).
+        #[test]
+        fn random_controllable_systems(
+            a in proptest::collection::vec(-1.5f64..1.5, 9),
+            b in proptest::collection::vec(-1.0f64..1.0, 3),
+            qd in proptest::collection::vec(0.1f64..10.0, 3),
+            r in 0.01f64..10.0,
+        ) {
+            let a = Matrix3::from_row_slice(&a);
+            let b = Matrix3x1::from_column_slice(&b);
+            let ctrb = Matrix3::from_columns(&[b, a * b, a * a * b]);
+            prop_assume!(ctrb.determinant().abs() > 1e-2);
+            let q = Matrix3::from_diagonal(&nalgebra::Vector3::from_column_slice(&qd));
+            let r = Matrix1::new(r);
+            let sol = dare(&a, &b, &q, &r).unwrap();
+            prop_assert!(dare_residual(&a, &b, &q, &r, &sol.p) < 1e-9);
+            let acl = a - b * sol.k;
+            let ev = acl.complex_eigenvalues();
+            prop_assert!(ev.iter().all(|z| z.norm() < 1.0));
+            let min_eig = (sol.p - q).symmetric_eigenvalues().min();
+            prop_assert!(min_eig > -1e-9 * sol.p.norm());
+        }
+    }
+}
