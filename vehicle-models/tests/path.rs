@@ -446,3 +446,53 @@ fn bad_input_is_geometry_error() {
     assert!(p.set_search_window(0.0).is_err());
     assert!(p.sample(f64::NAN).x.is_nan());
 }
+
+mod prop {
+    use super::*;
+    use proptest::prelude::*;
+    use std::sync::OnceLock;
+
+    /// Closed ellipse (a = 20 m, b = 8 m) from 400 waypoints; smallest radius
+    /// of curvature b²/a = 3.2 m, so offsets below 1.5 m have a unique foot point.
+    fn ellipse() -> &'static Path {
+        static P: OnceLock<Path> = OnceLock::new();
+        P.get_or_init(|| {
+            Path::from_fn(
+                |t| [20.0 * t.cos(), 8.0 * t.sin()],
+                0.0,
+                2.0 * PI,
+                400,
+                true,
+            )
+            .unwrap()
+        })
+    }
+
+    proptest! {
+        #[test]
+        fn ellipse_round_trip(u in 0.0f64..1.0, e_y in -1.5f64..1.5, e_psi in -3.0f64..3.0, dh in -1.0f64..1.0) {
+            let p = ellipse();
+            let s = u * p.length();
+            let (x, y, yaw) = pose_at(p, s, e_y, e_psi);
+            for hint in [None, Some(s + dh)] {
+                let f = p.project(x, y, yaw, hint).unwrap();
+                prop_assert!(ds_wrapped(p, f.s, s).abs() < 1e-6, "s {} vs {s}", f.s);
+                prop_assert!((f.e_y - e_y).abs() < 1e-6);
+                prop_assert!(wrap_angle(f.e_psi - e_psi).abs() < 1e-6);
+                prop_assert!((0.0..p.length()).contains(&f.s));
+            }
+        }
+
+        #[test]
+        fn ellipse_matches_analytic_curvature(t in 0.0f64..(2.0 * PI)) {
+            // Independent truth: point at parameter t and its curvature ab/(a²sin²+b²cos²)^{3/2}.
+            let p = ellipse();
+            let (a, b) = (20.0, 8.0);
+            let (x, y) = (a * t.cos(), b * t.sin());
+            let f = p.project(x, y, 0.0, None).unwrap();
+            prop_assert!(f.e_y.abs() < 1e-4, "e_y {}", f.e_y);
+            let k = a * b / (a * a * t.sin().powi(2) + b * b * t.cos().powi(2)).powf(1.5);
+            prop_assert!((f.curvature - k).abs() < 1e-3 * k, "{} vs {k}", f.curvature);
+        }
+    }
+}
