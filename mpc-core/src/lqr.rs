@@ -12,9 +12,10 @@
 //! `K(v)` (1×4) are stored at construction. Each step interpolates `K`
 //! linearly in the measured speed (clamped to the grid), so no allocation
 //! and no Riccati solve happen per step. If `step` is called with a `dt`
-//! different from the design period (relative difference > 1e-9), the table
-//! is redesigned in place for the new period (this redesign allocates in the
-//! DARE's stability check).
+//! whose relative difference from the design period exceeds
+//! `redesign_tolerance`, the table is redesigned for the new period (this
+//! redesign costs one DARE per grid speed and allocates in the DARE's
+//! stability check; on failure the old table is kept and the error returned).
 //!
 //! # Control law
 //!
@@ -68,6 +69,9 @@ pub struct LqrConfig {
     pub speed_points: usize,
     /// Add the curvature feedforward `δ_ff` (module docs).
     pub feedforward: bool,
+    /// Relative control-period mismatch `|dt − dt_design|/dt_design` above
+    /// which `step` redesigns the gain table (≥ 0; 0 redesigns on any change).
+    pub redesign_tolerance: f64,
 }
 
 impl Default for LqrConfig {
@@ -83,6 +87,7 @@ impl Default for LqrConfig {
             speed_max: 8.0,
             speed_points: 16,
             feedforward: true,
+            redesign_tolerance: 0.05,
         }
     }
 }
@@ -101,6 +106,7 @@ impl LqrConfig {
         positive("dt", self.dt)?;
         positive("speed_min", self.speed_min)?;
         positive("speed_max", self.speed_max)?;
+        crate::pid::non_negative("redesign_tolerance", self.redesign_tolerance)?;
         if self.speed_max < self.speed_min {
             return Err(MpcError::InvalidConfig(format!(
                 "speed_max = {} must be >= speed_min = {}",
@@ -152,6 +158,7 @@ pub struct Lqr {
     config: LqrConfig,
     design_dt: f64,
     gains: Vec<RowVector4<f64>>,
+    scratch: Vec<RowVector4<f64>>,
     s_hint: Option<f64>,
     error_state: Vector4<f64>,
     diag: Diagnostics,
@@ -169,6 +176,7 @@ impl Lqr {
             config,
             design_dt: config.dt,
             gains: vec![RowVector4::zeros(); config.speed_points],
+            scratch: vec![RowVector4::zeros(); config.speed_points],
             s_hint: None,
             error_state: Vector4::zeros(),
             diag: Diagnostics::default(),
@@ -180,12 +188,13 @@ impl Lqr {
     fn design(&mut self, dt: f64) -> Result<(), MpcError> {
         let c = self.config;
         let r = Matrix1::new(c.r);
-        for (i, g) in self.gains.iter_mut().enumerate() {
+        for (i, g) in self.scratch.iter_mut().enumerate() {
             let v = c.grid_speed(i);
             let (ad, bd) = discrete_lateral_model(&c.vehicle, v, dt)?;
             let sol = dare(&ad, &bd, &c.q, &r)?;
             *g = sol.k;
         }
+        std::mem::swap(&mut self.gains, &mut self.scratch);
         self.design_dt = dt;
         Ok(())
     }
@@ -246,7 +255,7 @@ impl Controller for Lqr {
     fn step(&mut self, state: &VehicleState, path: &Path, dt: f64) -> Result<Command, MpcError> {
         let t0 = Instant::now();
         check_step_inputs(state, path, dt)?;
-        if ((dt - self.design_dt) / self.design_dt).abs() > 1e-9 {
+        if ((dt - self.design_dt) / self.design_dt).abs() > self.config.redesign_tolerance {
             self.design(dt)?;
         }
         let pose = project(path, state.x, state.y, state.yaw, self.s_hint)?;

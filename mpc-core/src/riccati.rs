@@ -27,10 +27,12 @@
 //!
 //! `Hₖ` increases monotonically to `P` and converges quadratically when
 //! `(A, B)` is stabilisable and `(A, Q)` has no unobservable mode on the unit
-//! circle; `Aₖ` behaves like `(A − BK)^(2ᵏ)` and goes to zero. After the
-//! iteration the solution is accepted only if the closed loop `A − BK` is
-//! Schur stable (spectral radius < 1) and the DARE residual is small;
-//! otherwise [`MpcError::Numerical`] is returned.
+//! circle; `Aₖ` behaves like `(A − BK)^(2ᵏ)` and goes to zero. The iteration
+//! stops when `‖Hₖ₊₁ − Hₖ‖_F ≤ 1e-14 (1 + ‖Hₖ₊₁‖_F)` or after 64 doublings.
+//! The solution is then accepted only if the closed loop `A − BK` is Schur
+//! stable (spectral radius < 1 − 1e-10) and the relative DARE residual
+//! ([`dare_residual`]) is at most 1e-8; otherwise [`MpcError::Numerical`] is
+//! returned.
 //!
 //! The solver runs at construction time (e.g. when an LQR builds its gain
 //! table); the stability check uses a heap-allocated Schur decomposition.
@@ -122,11 +124,14 @@ pub fn dare<const N: usize, const M: usize>(
             break;
         }
     }
-    if !converged {
-        return Err(MpcError::Numerical(format!(
-            "riccati: no convergence in {MAX_ITERATIONS} doubling steps"
-        )));
-    }
+    // Without step convergence (roundoff can keep the relative step just above
+    // STEP_TOL on ill-conditioned problems) the result is still accepted if it
+    // passes the stability and residual checks below.
+    let note = if converged {
+        ""
+    } else {
+        " (no step convergence in the doubling iteration)"
+    };
 
     let p = h;
     let k = gain(a, b, r, &p)?;
@@ -135,13 +140,13 @@ pub fn dare<const N: usize, const M: usize>(
     let rho = spectral_radius(&a_cl)?;
     if rho.is_nan() || rho >= SPECTRAL_RADIUS_MAX {
         return Err(MpcError::Numerical(format!(
-            "riccati: closed loop not stable (spectral radius {rho}); (A, B) not stabilisable or (A, Q) has an unobservable mode on the unit circle"
+            "riccati: closed loop not stable (spectral radius {rho}){note}; (A, B) not stabilisable or (A, Q) has an unobservable mode on the unit circle"
         )));
     }
     let res = dare_residual(a, b, q, r, &p);
     if res.is_nan() || res > RESIDUAL_TOL {
         return Err(MpcError::Numerical(format!(
-            "riccati: relative residual {res:e} too large (ill-conditioned problem)"
+            "riccati: relative residual {res:e} too large{note} (ill-conditioned problem)"
         )));
     }
     Ok(Riccati { p, k, iterations })

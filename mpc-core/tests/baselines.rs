@@ -206,9 +206,15 @@ fn lqr_redesigns_for_a_different_control_period() {
         v: 2.0,
         ..VehicleState::default()
     };
+    // Within the tolerance (5 %): no redesign.
+    let before = lqr.gains().to_vec();
+    lqr.step(&st, &path, 1.0 / 30.0 * 1.04).unwrap();
+    assert_eq!(lqr.design_dt(), 1.0 / 30.0);
+    assert_eq!(lqr.gains(), &before[..]);
     lqr.step(&st, &path, 0.02).unwrap();
     assert!((lqr.design_dt() - 0.02).abs() < 1e-15);
     assert_eq!(lqr.gains(), fresh.gains());
+    assert_ne!(lqr.gains(), &before[..]);
 }
 
 #[test]
