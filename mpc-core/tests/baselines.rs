@@ -688,3 +688,46 @@ fn speed_tracker_bad_inputs() {
     t.reset();
     assert_eq!(t.last_command().accel, 0.0);
 }
+
+// ------------------------------------------------------------ harness sanity
+
+/// Open-loop controller holding a constant steering angle.
+struct ConstSteer(f64, mpc_core::Diagnostics);
+
+impl Controller for ConstSteer {
+    fn name(&self) -> &'static str {
+        "const"
+    }
+    fn step(&mut self, _: &VehicleState, _: &Path, _: f64) -> Result<mpc_core::Command, MpcError> {
+        Ok(mpc_core::Command {
+            steer: self.0,
+            speed: None,
+            accel: None,
+        })
+    }
+    fn diagnostics(&self) -> &mpc_core::Diagnostics {
+        &self.1
+    }
+    fn reset(&mut self) {}
+}
+
+#[test]
+fn harness_steady_state_matches_linear_single_track() {
+    // Constant small steering: the ST plant settles at the linear
+    // single-track yaw rate r = v δ / (L + K_v v²), turning left for δ > 0,
+    // and the recorded e_y on a straight path grows to the left.
+    let cfg = SimConfig::default();
+    let (v, delta) = (2.0, 0.02);
+    let mut sc = straight_offset(0.0, v);
+    sc.duration_s = 3.0;
+    let r = run(&mut ConstSteer(delta, Default::default()), &sc, &cfg).unwrap();
+    let pp = p();
+    let r_lin = v * delta / (pp.wheelbase() + pp.understeer_gradient() * v * v);
+    let r_end = *r.yaw_rate.last().unwrap();
+    assert!((r_end - r_lin).abs() < 0.02 * r_lin, "{r_end} vs {r_lin}");
+    assert!((r.steer.last().unwrap() - delta).abs() < 1e-12);
+    assert!(r.e_y.last().unwrap() > &0.05);
+    assert!((r.v.last().unwrap() - v).abs() < 1e-6);
+    // The steering reached δ at the actuator rate limit.
+    assert!((r.max_steer_rate - pp.steer_rate_max).abs() < 1e-9);
+}
