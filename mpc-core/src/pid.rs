@@ -14,6 +14,15 @@
 //! δ_ff = L κ + K_v v² κ                            (optional curvature feedforward)
 //! ```
 //!
+//! Speed scheduling: with the kinematic approximation the P/heading loop has
+//! natural frequency `ω_n = v sqrt(kp/L)` and damping
+//! `k_heading / (2 sqrt(kp L))`, so fixed gains get faster (and, with
+//! actuator delay, less stable) as the speed grows. When `nominal_speed`
+//! `v₀ > 0`, above `v₀` the gains are scaled with `σ = v₀/v`: `kp, ki, kd` by
+//! `σ²` and `k_heading` by `σ`, which keeps `ω_n` and the damping at their
+//! `v₀` values; below `v₀` the gains are used as given. `nominal_speed = 0`
+//! disables the scheduling.
+//!
 //! The derivative acts on the measurement `e_y`, not on the error, so a step
 //! of the setpoint gives no derivative kick; it is filtered by a first-order
 //! low pass with time constant `Tf` (backward-Euler discretisation, Åström &
@@ -120,6 +129,9 @@ pub struct PidConfig {
     pub anti_windup: AntiWindup,
     /// Add the steady-state curvature feedforward `L κ + K_v v² κ`, rad.
     pub curvature_feedforward: bool,
+    /// Speed `v₀` (m/s, ≥ 0) above which the gains are scaled down (module
+    /// docs); 0 disables the scheduling.
+    pub nominal_speed: f64,
 }
 
 impl Default for PidConfig {
@@ -136,6 +148,7 @@ impl Default for PidConfig {
             derivative_filter_time: 0.05,
             anti_windup: AntiWindup::Clamping,
             curvature_feedforward: true,
+            nominal_speed: 2.0,
         }
     }
 }
@@ -154,10 +167,23 @@ impl PidConfig {
             ("kd", self.kd),
             ("k_heading", self.k_heading),
             ("derivative_filter_time", self.derivative_filter_time),
+            ("nominal_speed", self.nominal_speed),
         ] {
             non_negative(name, v)?;
         }
         self.anti_windup.validate()
+    }
+}
+
+impl PidConfig {
+    /// Gain scale `σ = min(1, v₀/v)` at speed `v` (m/s); 1 when the
+    /// scheduling is disabled (`nominal_speed = 0`) or `v ≤ v₀`.
+    pub fn gain_scale(&self, v: f64) -> f64 {
+        if self.nominal_speed > 0.0 && v > self.nominal_speed {
+            self.nominal_speed / v
+        } else {
+            1.0
+        }
     }
 }
 
@@ -230,9 +256,16 @@ impl Controller for Pid {
         let pose = project(path, state.x, state.y, state.yaw, self.s_hint)?;
         let c = &self.config;
         let e = self.setpoint - pose.e_y;
+        let sigma = c.gain_scale(state.v);
+        let (kp, ki, kd, kh) = (
+            c.kp * sigma * sigma,
+            c.ki * sigma * sigma,
+            c.kd * sigma * sigma,
+            c.k_heading * sigma,
+        );
         let tf = c.derivative_filter_time;
-        self.derivative = match self.prev_e_y {
-            Some(prev) => (tf * self.derivative - c.kd * (pose.e_y - prev)) / (tf + dt),
+        let d_new = match self.prev_e_y {
+            Some(prev) => (tf * self.derivative - kd * (pose.e_y - prev)) / (tf + dt),
             None => 0.0,
         };
         let ff = if c.curvature_feedforward {
@@ -240,13 +273,13 @@ impl Controller for Pid {
         } else {
             0.0
         };
-        let u = c.kp * e + self.integral + self.derivative - c.k_heading * pose.e_psi + ff;
+        let u = kp * e + self.integral + d_new - kh * pose.e_psi + ff;
         let u_sat = u.clamp(c.vehicle.steer_min, c.vehicle.steer_max);
-        let i_new = c.anti_windup.update(self.integral, c.ki * e, u, u_sat, dt);
-        if !(u_sat.is_finite() && i_new.is_finite() && self.derivative.is_finite()) {
-            self.derivative = 0.0;
+        let i_new = c.anti_windup.update(self.integral, ki * e, u, u_sat, dt);
+        if !(u_sat.is_finite() && i_new.is_finite() && d_new.is_finite()) {
             return Err(MpcError::Numerical("pid: non-finite control".into()));
         }
+        self.derivative = d_new;
         self.integral = i_new;
         self.prev_e_y = Some(pose.e_y);
         self.s_hint = Some(pose.s);

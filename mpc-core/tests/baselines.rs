@@ -80,7 +80,10 @@ fn every_controller_tracks_constant_radius_curve() {
     let sc = circle(5.0, 2.0);
     // Steady-state bounds (m) at the CoG. Pure pursuit puts the rear axle on
     // the circle, so its CoG sits ~l_r²/(2R) + slip outside; Stanley likewise
-    // for the front axle; the LQR has the exact feedforward.
+    // for the front axle; the LQR has the exact feedforward. (Neither pure
+    // pursuit nor Stanley compensates the rear-axle slip angle, so their
+    // steady-state error grows with lateral acceleration: ≈0.14 m at 4 m/s
+    // on this circle.)
     for (mut c, bound) in all_controllers().into_iter().zip([0.03, 0.03, 0.03, 0.01]) {
         let r = run(c.as_mut(), &sc, &cfg).unwrap();
         let name = c.name();
@@ -106,6 +109,57 @@ fn every_controller_tracks_constant_radius_curve() {
             "{name}: steady steer {lo} vs L/R {l_over_r}"
         );
     }
+}
+
+#[test]
+fn every_controller_tolerates_actuator_lag_and_delay_at_speed() {
+    // 50 ms first-order servo lag plus 6 plant steps (33 ms) of pure delay.
+    let mut cfg = SimConfig::default();
+    cfg.steering.time_constant = 0.05;
+    cfg.steering.delay_steps = 6;
+    for v in [2.0, 5.0] {
+        let sc = straight_offset(0.1, v);
+        for mut c in all_controllers() {
+            let r = run(c.as_mut(), &sc, &cfg).unwrap();
+            let name = c.name();
+            assert!(
+                r.final_abs_e_y < 0.02,
+                "{name} v={v}: final {}",
+                r.final_abs_e_y
+            );
+            assert!(r.max_abs_e_y < 0.14, "{name} v={v}: max {}", r.max_abs_e_y);
+        }
+    }
+    // Speed scheduling is what keeps the PID stable at 5 m/s with the delay:
+    // with fixed gains the loop (ω_n = v sqrt(kp/L) ≈ 8.7 rad/s) oscillates.
+    let sc = straight_offset(0.1, 5.0);
+    let mut fixed = Pid::new(PidConfig {
+        nominal_speed: 0.0,
+        ..PidConfig::default()
+    })
+    .unwrap();
+    let mut sched = Pid::new(PidConfig::default()).unwrap();
+    let rf = run(&mut fixed, &sc, &cfg).unwrap();
+    let rs = run(&mut sched, &sc, &cfg).unwrap();
+    assert!(
+        rf.tail_max_abs_e_y(0.3) > 5.0 * rs.tail_max_abs_e_y(0.3).max(0.01),
+        "fixed {} vs scheduled {}",
+        rf.tail_max_abs_e_y(0.3),
+        rs.tail_max_abs_e_y(0.3)
+    );
+}
+
+#[test]
+fn pid_gain_schedule_scale() {
+    let c = PidConfig::default();
+    assert_eq!(c.gain_scale(1.0), 1.0);
+    assert_eq!(c.gain_scale(c.nominal_speed), 1.0);
+    assert!((c.gain_scale(4.0 * c.nominal_speed) - 0.25).abs() < 1e-15);
+    let off = PidConfig {
+        nominal_speed: 0.0,
+        ..c
+    };
+    assert_eq!(off.gain_scale(100.0), 1.0);
 }
 
 #[test]
