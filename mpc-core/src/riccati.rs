@@ -76,6 +76,21 @@ pub struct Riccati<const N: usize, const M: usize> {
 /// * [`MpcError::Numerical`] when the iteration does not converge or the
 ///   result is not stabilising (e.g. `(A, B)` not stabilisable, or an
 ///   unobservable mode of `(A, Q)` on the unit circle).
+///
+/// # Example
+///
+/// Scalar system `x⁺ = 2x + u`, `Q = R = 1`: the DARE `p = 4p − 4p²/(1+p) + 1`
+/// has the stabilising root `p = 2 + √5` and `K = 2p/(1+p)`.
+///
+/// ```
+/// use mpc_core::riccati::dare;
+/// use nalgebra::Matrix1;
+/// let one = Matrix1::new(1.0);
+/// let sol = dare(&Matrix1::new(2.0), &one, &one, &one).unwrap();
+/// let p = 2.0 + 5f64.sqrt();
+/// assert!((sol.p[(0, 0)] - p).abs() < 1e-12);
+/// assert!((sol.k[(0, 0)] - 2.0 * p / (1.0 + p)).abs() < 1e-12);
+/// ```
 pub fn dare<const N: usize, const M: usize>(
     a: &SMatrix<f64, N, N>,
     b: &SMatrix<f64, N, M>,

@@ -102,6 +102,13 @@ pub struct SpeedCommand {
 /// the lateral acceleration at or below `lat_accel_max` (m/s²):
 /// `sqrt(a_y,max / |κ|)`; `f64::INFINITY` for `κ = 0`. The sign of `kappa_abs`
 /// is ignored; a NaN argument or a non-positive `lat_accel_max` gives 0.
+///
+/// ```
+/// use mpc_core::speed::curvature_speed_limit;
+/// // R = 4 m curve, 4 m/s² lateral: v = sqrt(4 · 4) = 4 m/s.
+/// assert_eq!(curvature_speed_limit(0.25, 4.0), 4.0);
+/// assert_eq!(curvature_speed_limit(0.0, 4.0), f64::INFINITY);
+/// ```
 pub fn curvature_speed_limit(kappa_abs: f64, lat_accel_max: f64) -> f64 {
     let k = kappa_abs.abs();
     if k.is_nan() || lat_accel_max.is_nan() || lat_accel_max <= 0.0 {
