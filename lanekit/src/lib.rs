@@ -1,18 +1,47 @@
 //! Monocular classical lane detection.
 //!
-//! Not implemented yet: the camera model, bird's-eye warp, thresholding,
-//! sliding-window search, polynomial fit and synthetic camera are tracked in
-//! the project's `lanekit` issue. This crate currently only defines its error
-//! type so that the workspace layout is in place.
+//! The seed's pipeline, every stage a public free function over concrete
+//! image types (`image::RgbImage` for 3-channel 8-bit frames in either BGR or
+//! RGB order, `image::GrayImage` for single channels and binary masks), plus
+//! [`pipeline::LanePipeline`], which runs the whole chain per frame from one
+//! precomputed lookup table and preallocated buffers.
+//!
+//! Frames and units:
+//! - image pixels: `u` to the right, `v` down, origin at the top-left pixel centre;
+//! - camera optical frame: z forward along the optical axis, x right, y down;
+//! - vehicle frame (ISO): x forward, y left, z up, metres; angles in radians,
+//!   positive counter-clockwise (left).
+//!
+//! Modules:
+//! - [`camera`]: intrinsics, plumb_bob distortion, ROS `camera_info` YAML;
+//! - [`geometry`]: camera mounting, ground homography, bird's-eye metric grid,
+//!   4-point homography, 2-D rotation matrix;
+//! - [`warp`]: resize, rotate, undistort, perspective warp and the composed
+//!   fixed-point remap table;
+//! - [`color`]: BGR/RGB to HSV/HLS/grey with OpenCV 8-bit semantics;
+//! - [`filter`]: Gaussian blur, binary threshold, morphology;
+//! - [`search`]: histogram, sliding windows, polynomial fit, tracking, speed-adaptive ROI;
+//! - [`pipeline`]: the configured per-frame chain and the [`search::LaneEstimate`] output;
+//! - [`synth`]: a synthetic camera rendering flat roads (the ground truth of the tests).
 
-/// Errors returned by `lanekit`.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum LaneError {
-    /// The image does not have the expected shape.
-    #[error("bad image: {0}")]
-    BadImage(String),
-    /// Invalid configuration.
-    #[error("invalid configuration: {0}")]
-    InvalidConfig(String),
+pub mod camera;
+pub mod color;
+mod error;
+pub mod filter;
+pub mod geometry;
+pub mod pipeline;
+pub mod search;
+pub mod synth;
+pub mod warp;
+
+pub use error::LaneError;
+
+/// Order of the three channels of an 8-bit colour image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum ChannelOrder {
+    /// Blue, green, red: what OpenCV (`cv2.imread`, `cv2.VideoCapture`) produces.
+    #[default]
+    Bgr,
+    /// Red, green, blue: what the `image` crate decodes.
+    Rgb,
 }
