@@ -190,7 +190,7 @@ fn tight_rate_limit_is_never_exceeded() {
     let tr = simulate(&mut mpc, &path, [0.0, 0.3, 0.0], 3.0, dt, 400);
     check_limits(&tr, &cfg, dt, 0.0);
     // The rate limit was actually binding (constrained solves happened).
-    assert!(tr.statuses.iter().any(|s| *s == SolveStatus::Solved));
+    assert!(tr.statuses.contains(&SolveStatus::Solved));
     let tail = tr.e_y[350..].iter().fold(0.0f64, |a, e| a.max(e.abs()));
     assert!(tail < 0.02, "e_y tail {tail}");
 }

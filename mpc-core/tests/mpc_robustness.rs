@@ -119,6 +119,7 @@ fn bad_inputs_error_without_panic() {
     ] {
         let mut mpc = LateralMpc::new(MpcConfig {
             formulation,
+            time_budget_s: f64::INFINITY,
             ..MpcConfig::default()
         })
         .unwrap();
@@ -168,6 +169,7 @@ fn path_shorter_than_horizon_extends_last_curvature() {
     ] {
         let mut mpc = LateralMpc::new(MpcConfig {
             model,
+            time_budget_s: f64::INFINITY,
             ..MpcConfig::default()
         })
         .unwrap();
@@ -367,6 +369,7 @@ fn distance_stages_converge_across_speeds() {
             let plant = SingleTrack::new(params);
             let mut mpc = LateralMpc::new(MpcConfig {
                 v_ref: v,
+                time_budget_s: f64::INFINITY,
                 ..MpcConfig::default()
             })
             .unwrap();

@@ -16,7 +16,7 @@
 //! REPEATS passes (default 5) of the whole sequence is kept. Two modes are
 //! run: `fast` (fast path, clarabel when a constraint is active) and
 //! `clarabel` (interior point on every step).
-#![allow(clippy::unwrap_used)]
+#![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
 use mpc_core::mpc::{DenseQp, QpSettings, QpStatus};
 use nalgebra::DMatrix;
@@ -45,9 +45,8 @@ fn read(path: &str) -> Result<(usize, usize, Vec<Qp>), String> {
     let m = next()? as usize;
     let mut qps = Vec::with_capacity(k);
     for _ in 0..k {
-        let mut take = |len: usize| -> Result<Vec<f64>, String> {
-            (0..len).map(|_| next()).collect()
-        };
+        let mut take =
+            |len: usize| -> Result<Vec<f64>, String> { (0..len).map(|_| next()).collect() };
         let p = DMatrix::from_row_slice(n, n, &take(n * n)?);
         let q = take(n)?;
         let a = DMatrix::from_row_slice(m, n, &take(m * n)?);

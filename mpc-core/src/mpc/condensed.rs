@@ -5,6 +5,9 @@
 //! forward sweep of `Γ_{k,j} = ∂x_{k+1}/∂δ_j` and one backward adjoint sweep
 //! `λ_k = W_k Γ_{k,j} + A_{k+1}ᵀ λ_{k+1}`, `H_ij = B_iᵀ λ_i`.
 
+// Index loops mirror the maths (stage k, row i, column j).
+#![allow(clippy::needless_range_loop)]
+
 use super::problem::ProblemData;
 use super::qp::{DenseQp, QpSettings};
 use crate::MpcError;

@@ -81,8 +81,12 @@ pub enum Formulation {
 }
 
 /// Cost weights. The stage cost is
-/// `q_ey e_y² + q_ey_dot ė_y² + q_epsi e_ψ² + q_epsi_dot ė_ψ²
-///  + r_delta_ff (δ − δ_ref)² + r_ddelta (δ_k − δ_{k−1})²`
+///
+/// ```text
+/// q_ey e_y² + q_ey_dot ė_y² + q_epsi e_ψ² + q_epsi_dot ė_ψ²
+///   + r_delta_ff (δ − δ_ref)² + r_ddelta (δ_k − δ_{k−1})²
+/// ```
+///
 /// (rate weights only exist in the dynamic model); the terminal cost is the
 /// discrete Riccati cost-to-go of the last stage.
 #[derive(Debug, Clone, Copy, PartialEq)]

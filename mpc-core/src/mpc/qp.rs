@@ -381,7 +381,9 @@ fn csc_from_mask(m: usize, n: usize, mask: impl Fn(usize, usize) -> bool) -> Csc
 /// minimise ½ xᵀ P x + qᵀ x   s.t.   l ≤ A x ≤ u
 /// ```
 ///
-/// `P` is dense `n × n` (symmetric; both triangles must be filled), `A` is
+/// `P` is dense `n × n` (symmetric; both triangles must be filled; the
+/// slack candidates may only have diagonal entries and must not couple to
+/// other variables), `A` is
 /// dense `m × n` with a structural pattern fixed at construction (entries
 /// outside the pattern must stay zero). A bound that is infinite at construction
 /// is absent for good (no huge numbers are handed to the solver); a bound that
@@ -499,7 +501,12 @@ impl DenseQp {
                 a_map.push((row + j * m, if upper_side { 1.0 } else { -1.0 }));
             }
         }
-        let pc = csc_from_mask(n, n, |i, j| i <= j);
+        // P pattern: the full upper triangle of the free block, and only the
+        // diagonal for the slack candidates (their cross terms are
+        // structurally zero; entries there are ignored by clarabel and must
+        // be zero).
+        let n_free_pat = n - n_slack;
+        let pc = csc_from_mask(n, n, |i, j| i <= j && (j < n_free_pat || i == j));
         let mut p_map = Vec::with_capacity(pc.nzval.len());
         for j in 0..n {
             for k in pc.colptr[j]..pc.colptr[j + 1] {
@@ -623,7 +630,11 @@ impl DenseQp {
         let bounds_ok = (0..self.m).all(|i| {
             (!self.has_l[i] || self.l[i].is_finite()) && (!self.has_u[i] || self.u[i].is_finite())
         });
+        // Slack candidates must not couple to other variables in P.
+        let nf = self.n_free;
+        let slack_ok = (nf..self.n).all(|s| (0..self.n).all(|j| j == s || self.p[(s, j)] == 0.0));
         let data_ok = bounds_ok
+            && slack_ok
             && self.p.iter().all(|v| v.is_finite())
             && self.q.iter().all(|v| v.is_finite())
             && self.a.iter().all(|v| v.is_finite());

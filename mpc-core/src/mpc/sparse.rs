@@ -5,6 +5,9 @@
 //!
 //! Variable layout: `[δ_0 … δ_{N−1}, x_1 … x_N, σ_1 … σ_N]`.
 
+// Index loops mirror the maths (stage k, row i, column j).
+#![allow(clippy::needless_range_loop)]
+
 use super::model::Stage;
 use super::problem::ProblemData;
 use super::qp::{QpSettings, SparseQp};
