@@ -137,6 +137,22 @@ fn bench_mpc_step(c: &mut Criterion) {
             }
         }
     }
+    // Straight road, 0.05 m offset: constant stages (exact stage reuse, no
+    // matrix exponentials) and the fast path: the cheapest realistic step.
+    let straight = Path::straight([0.0, 0.0], 0.0, 200.0).unwrap();
+    for n in [10usize, 20, 30, 50] {
+        let cfg = config(n, false, false);
+        let states = record(&cfg, &straight, false);
+        let mut mpc = LateralMpc::new(cfg).unwrap();
+        let mut i = 0usize;
+        group.bench_with_input(BenchmarkId::new("condensed/straight", n), &n, |b, _| {
+            b.iter(|| {
+                let s = &states[i % states.len()];
+                i += 1;
+                black_box(mpc.step(black_box(s), &straight, DT).unwrap())
+            })
+        });
+    }
     group.finish();
 }
 

@@ -220,7 +220,12 @@ struct Engine<const NX: usize, M: ErrorModel<NX>> {
     v_stage: Vec<f64>,
     kappa_stage: Vec<f64>,
     x0_last: SVector<f64, NX>,
+    stage_cache: [([u64; 3], Stage<NX>); STAGE_CACHE],
+    stage_cache_next: usize,
 }
+
+/// Number of recently computed stages kept for exact reuse.
+const STAGE_CACHE: usize = 4;
 
 impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
     fn new(cfg: MpcConfig, model: M) -> Result<Self, MpcError> {
@@ -263,6 +268,8 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             v_stage: vec![0.0; n],
             kappa_stage: vec![0.0; n],
             x0_last: SVector::zeros(),
+            stage_cache: [([u64::MAX; 3], Stage::default()); STAGE_CACHE],
+            stage_cache_next: 0,
             cfg,
         })
     }
@@ -329,6 +336,22 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         self.ring[(self.ring_head + MAX_DELAY_STEPS - back) % MAX_DELAY_STEPS]
     }
 
+    /// Linearised, discretised stage; the last few results are reused when
+    /// (speed, curvature, duration) repeat exactly (straights, arcs of
+    /// constant radius at constant speed), which skips the matrix exponential.
+    fn cached_stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<Stage<NX>, MpcError> {
+        let key = [v.to_bits(), kappa.to_bits(), dt.to_bits()];
+        for (k, st) in self.stage_cache.iter() {
+            if *k == key {
+                return Ok(*st);
+            }
+        }
+        let st = self.model.stage(v, kappa, dt)?;
+        self.stage_cache[self.stage_cache_next] = (key, st);
+        self.stage_cache_next = (self.stage_cache_next + 1) % STAGE_CACHE;
+        Ok(st)
+    }
+
     /// Stage speed model: returns (v used by the model, stage time, stage length).
     fn stage_geometry(&self, v: f64) -> (f64, f64, f64) {
         let n = self.cfg.horizon as f64;
@@ -378,7 +401,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         for i in 0..in_flight {
             let u = self.ring_get(skip + i);
             let kappa = Self::kappa_at(path, s);
-            self.delay_stage = self.model.stage(v_d, kappa, dt)?;
+            self.delay_stage = self.cached_stage(v_d, kappa, dt)?;
             x0 = self.delay_stage.a * x0 + self.delay_stage.b * u + self.delay_stage.w;
             s += v_meas * dt;
         }
@@ -401,7 +424,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         for k in 0..n {
             let kappa = Self::kappa_at(path, s);
             let (v_eff, dt_k, ds_k) = self.stage_geometry(v);
-            self.stages[k] = self.model.stage(v_eff, kappa, dt_k)?;
+            self.stages[k] = self.cached_stage(v_eff, kappa, dt_k)?;
             self.v_stage[k] = v_eff;
             self.kappa_stage[k] = kappa;
             // Predicted speed at the next stage: towards the target, curvature-limited.
