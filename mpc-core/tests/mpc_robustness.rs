@@ -361,16 +361,29 @@ fn soft_lane_bounds_bring_car_back_where_hard_bounds_are_infeasible() {
 }
 
 #[test]
-fn distance_stages_converge_across_speeds() {
+fn both_discretizations_converge_across_speeds() {
     let path = Path::straight([0.0, 0.0], 0.0, 400.0).unwrap();
-    for v in [1.0, 3.0, 6.0] {
+    let time = Discretization::Time {
+        dt: 0.05,
+        min_lookahead: 0.5,
+    };
+    for (disc, v) in [
+        (None, 1.0),
+        (None, 3.0),
+        (None, 6.0),
+        (Some(time), 1.0),
+        (Some(time), 3.0),
+        (Some(time), 6.0),
+    ] {
         let e = {
             let params = VehicleParams::f1tenth();
             let plant = SingleTrack::new(params);
+            let base = MpcConfig::default();
             let mut mpc = LateralMpc::new(MpcConfig {
                 v_ref: v,
                 time_budget_s: f64::INFINITY,
-                ..MpcConfig::default()
+                discretization: disc.unwrap_or(base.discretization),
+                ..base
             })
             .unwrap();
             let mut x = SVector::<f64, 7>::zeros();
@@ -400,7 +413,7 @@ fn distance_stages_converge_across_speeds() {
         };
         let tail = e[400..].iter().fold(0.0f64, |a, x| a.max(x.abs()));
         let peak = e.iter().fold(0.0f64, |a, x| a.max(x.abs()));
-        assert!(tail < 0.01, "v = {v}: tail {tail}");
-        assert!(peak < 0.15, "v = {v}: peak {peak}");
+        assert!(tail < 0.01, "{disc:?} v = {v}: tail {tail}");
+        assert!(peak < 0.15, "{disc:?} v = {v}: peak {peak}");
     }
 }

@@ -22,16 +22,30 @@
 //! 6. longitudinal command from the speed tracker.
 //!
 //! Why distance stages by default: with a fixed stage *time* the horizon's
-//! length in metres is `N v dt`; at low speed it becomes too short to see
-//! the road and at high speed the lateral gain of each stage grows like `v²`
-//! so the tuned weights stop fitting and the loop oscillates. Fixed stage
-//! *length* keeps the horizon geometry (and the weights' meaning) constant.
+//! length in metres is `N v dt`. At low speed it shrinks until the
+//! controller no longer sees the road ahead; at high speed it reaches past
+//! the part of the lane a camera actually measures (so the far stages track
+//! extrapolated curvature), and a camera-lane controller whose weights were
+//! tuned at one speed sees its per-stage lateral gain grow roughly like `v²`.
+//! Fixed stage *length* keeps the horizon geometry, and the meaning of the
+//! weights, constant across speed. (In the closed-loop simulations of
+//! `tests/mpc_robustness.rs` on the f1tenth single-track plant, a straight
+//! road with a 0.1 m offset, both discretisations converge at 1, 3 and
+//! 6 m/s; the MPC's own model is speed dependent, so with a perfectly known
+//! path the difference shows in the horizon geometry rather than as
+//! instability.)
 //!
 //! Why condensed by default: it is the formulation with the exact fast path
 //! (most lane-keeping steps have no active constraint and never reach the
 //! interior-point solver) and its dense QP has only `N` (+ slacks)
-//! variables; see the `mpc` benchmark in `benches/` for the measured step
-//! times of both formulations.
+//! variables. Measured with `cargo bench -p benches --bench mpc` (x86 dev
+//! box, 2 shared cores, recorded closed loop on a sine road, mean step
+//! time): N = 10/20/30/50 condensed 18/33/50/96 µs vs sparse
+//! 122/227/325/606 µs with inactive constraints; with active constraints
+//! (tight rate limit, lane bounds, pushes; 19–27 % of steps constrained)
+//! condensed 59/184/408 µs vs sparse 200/418/631 µs for N = 10/20/30, and
+//! at N = 50 the two are comparable (≈ 1.2–1.5 ms; the dense lane rows make
+//! the condensed KKT system dense).
 
 mod condensed;
 pub mod config;
