@@ -5,6 +5,8 @@
 //! commanded steering never violates its angle and rate limits.
 #![allow(clippy::unwrap_used)]
 
+mod common;
+
 use mpc_core::mpc::{Discretization, Formulation, LateralMpc, MpcConfig, PredictionModel};
 use mpc_core::{Controller, SolveStatus, VehicleState};
 use nalgebra::SVector;
@@ -193,4 +195,42 @@ fn tight_rate_limit_is_never_exceeded() {
     assert!(tr.statuses.contains(&SolveStatus::Solved));
     let tail = tr.e_y[350..].iter().fold(0.0f64, |a, e| a.max(e.abs()));
     assert!(tail < 0.02, "e_y tail {tail}");
+}
+
+/// The shared closed-loop harness (`tests/common`): ST plant at 180 Hz,
+/// controller at camera rate (30 Hz), rate- and angle-limited actuator.
+#[test]
+fn shared_harness_camera_rate_straight_and_curve() {
+    let sim = common::SimConfig::default();
+    let dt = sim.control_dt();
+    for (name, cfg) in configs() {
+        for sc in [common::straight_offset(0.1, 3.0), common::circle(4.0, 3.0)] {
+            let mut mpc = LateralMpc::new(MpcConfig {
+                v_ref: sc.v_ref,
+                ..cfg.clone()
+            })
+            .unwrap();
+            let r = common::run(&mut mpc, &sc, &sim).unwrap();
+            let tag = format!("{name} / {}", sc.name);
+            // Converges and stays bounded.
+            assert!(r.max_abs_e_y < 0.15, "{tag}: max |e_y| {}", r.max_abs_e_y);
+            let tail = r.tail_max_abs_e_y(0.25);
+            assert!(tail < 0.02, "{tag}: tail |e_y| {tail}");
+            // Commanded and actual steering within limits.
+            assert!(r.max_abs_steer <= cfg.steer_max + 1e-9, "{tag}");
+            let mut prev = 0.0;
+            for &u in &r.steer_cmd {
+                assert!(u.abs() <= cfg.steer_max + 1e-12, "{tag}: {u}");
+                assert!(
+                    (u - prev).abs() <= cfg.steer_rate_max * dt + 1e-12,
+                    "{tag}: rate"
+                );
+                prev = u;
+            }
+            assert!(r
+                .status
+                .iter()
+                .all(|s| matches!(s, SolveStatus::Unconstrained | SolveStatus::Solved)));
+        }
+    }
 }
