@@ -417,3 +417,38 @@ fn both_discretizations_converge_across_speeds() {
         assert!(peak < 0.15, "{disc:?} v = {v}: peak {peak}");
     }
 }
+
+#[test]
+fn delay_in_seconds_equals_delay_in_steps() {
+    let path = Path::straight([0.0, 0.0], 0.0, 100.0).unwrap();
+    let mk = |steps: usize, secs: f64| {
+        LateralMpc::new(MpcConfig {
+            delay_steps: steps,
+            delay_s: secs,
+            time_budget_s: f64::INFINITY,
+            ..MpcConfig::default()
+        })
+        .unwrap()
+    };
+    let mut a = mk(4, 0.0);
+    let mut b = mk(0, 0.08);
+    let mut c = mk(0, 0.0);
+    let mut differs = false;
+    for k in 0..30 {
+        let s = VehicleState {
+            x: 0.06 * k as f64,
+            y: 0.2 - 0.004 * k as f64,
+            yaw: -0.01,
+            v: 3.0,
+            ..Default::default()
+        };
+        let ua = a.step(&s, &path, 0.02).unwrap().steer;
+        let ub = b.step(&s, &path, 0.02).unwrap().steer;
+        let uc = c.step(&s, &path, 0.02).unwrap().steer;
+        assert_eq!(ua, ub, "step {k}");
+        assert_eq!(a.initial_state(), b.initial_state());
+        differs |= (ua - uc).abs() > 1e-6;
+    }
+    // The compensation changes the answer once commands are in flight.
+    assert!(differs);
+}
