@@ -1,0 +1,248 @@
+#![allow(clippy::unwrap_used)]
+//! Camera model: analytic properties, camera_info YAML, and OpenCV parity
+//! (fixtures written by scripts/fixtures/opencv_geometry.py).
+
+use lanekit::camera::{CameraInfo, CameraIntrinsics, CameraModel, Distortion};
+use lanekit::LaneError;
+
+fn strong_cam() -> CameraModel {
+    CameraModel::new(
+        CameraIntrinsics {
+            fx: 1156.94,
+            fy: 1152.13,
+            cx: 665.95,
+            cy: 388.79,
+            skew: 0.0,
+            width: 1280,
+            height: 720,
+        },
+        // The Udacity "Advanced Lane Lines" calibration (a strong barrel lens).
+        Distortion {
+            k1: -0.2376,
+            k2: -0.0854,
+            p1: -0.00079,
+            p2: -0.000116,
+            k3: 0.1057,
+        },
+    )
+    .unwrap()
+}
+
+#[test]
+fn project_unproject_round_trip() {
+    let cam = strong_cam();
+    for &(x, y, z) in &[
+        (0.0, 0.0, 1.0),
+        (0.3, -0.2, 1.0),
+        (-1.5, 0.7, 3.0),
+        (0.01, 0.4, 0.9),
+    ] {
+        let px = cam.project([x, y, z]).unwrap();
+        let ray = cam.unproject(px).unwrap();
+        let n = (x * x + y * y + z * z as f64).sqrt();
+        for (a, b) in ray.iter().zip([x / n, y / n, z / n]) {
+            assert!(
+                (a - b).abs() < 1e-10,
+                "{ray:?} vs {:?}",
+                [x / n, y / n, z / n]
+            );
+        }
+        let norm: f64 = ray.iter().map(|v| v * v).sum::<f64>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-14);
+    }
+}
+
+#[test]
+fn project_behind_camera_is_none() {
+    let cam = strong_cam();
+    assert!(cam.project([0.0, 0.0, 0.0]).is_none());
+    assert!(cam.project([1.0, 0.0, -1.0]).is_none());
+    assert!(cam.project([f64::NAN, 0.0, 1.0]).is_none());
+}
+
+#[test]
+fn undistort_inverts_distort_over_the_image() {
+    let cam = strong_cam();
+    let k = cam.intrinsics;
+    for iv in 0..=8 {
+        for iu in 0..=8 {
+            let u = f64::from(iu) * f64::from(k.width - 1) / 8.0;
+            let v = f64::from(iv) * f64::from(k.height - 1) / 8.0;
+            let ideal = cam.undistort_pixel([u, v]).unwrap();
+            let back = cam.distort_pixel(ideal);
+            assert!(
+                (back[0] - u).abs() < 1e-8 && (back[1] - v).abs() < 1e-8,
+                "{u},{v} -> {ideal:?} -> {back:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn undistort_reports_non_convergence() {
+    // k1 strongly negative: distort(r) = r (1 − r²) has a maximum 2/(3√3) ≈ 0.385
+    // at r = 1/√3; a distorted radius of 0.6 has no preimage.
+    let cam = CameraModel::new(
+        CameraIntrinsics::default(),
+        Distortion {
+            k1: -1.0,
+            ..Distortion::default()
+        },
+    )
+    .unwrap();
+    match cam.undistort_normalized([0.6, 0.0]) {
+        Err(LaneError::Numerical(_)) => {}
+        other => panic!("expected Numerical, got {other:?}"),
+    }
+    assert!(matches!(
+        cam.undistort_normalized([f64::NAN, 0.0]),
+        Err(LaneError::Geometry(_))
+    ));
+    // Inside the invertible region it converges.
+    let x = cam.undistort_normalized([0.3, 0.0]).unwrap();
+    assert!((x[0] * (1.0 - x[0] * x[0]) - 0.3).abs() < 1e-12);
+}
+
+#[test]
+fn validation_rejects_bad_intrinsics() {
+    assert!(CameraModel::pinhole(0, 480, 300.0, 300.0, 320.0, 240.0).is_err());
+    assert!(CameraModel::pinhole(640, 480, -300.0, 300.0, 320.0, 240.0).is_err());
+    assert!(CameraModel::pinhole(640, 480, f64::NAN, 300.0, 320.0, 240.0).is_err());
+    assert!(CameraModel::new(
+        CameraIntrinsics::default(),
+        Distortion {
+            k2: f64::INFINITY,
+            ..Distortion::default()
+        }
+    )
+    .is_err());
+}
+
+#[test]
+fn scaled_intrinsics_follow_half_pixel_convention() {
+    let cam = strong_cam();
+    let s = cam.scaled(640, 480).unwrap();
+    let (sx, sy) = (0.5, 480.0 / 720.0);
+    assert!((s.intrinsics.fx - 1156.94 * sx).abs() < 1e-12);
+    assert!((s.intrinsics.fy - 1152.13 * sy).abs() < 1e-12);
+    assert!((s.intrinsics.cx - ((665.95 + 0.5) * sx - 0.5)).abs() < 1e-12);
+    assert!((s.intrinsics.cy - ((388.79 + 0.5) * sy - 0.5)).abs() < 1e-12);
+    // Property: a 3-D point projects to the resized pixel given by the resize
+    // mapping dst = (src + 0.5) s − 0.5.
+    let p = [0.4, -0.1, 2.0];
+    let a = cam.project(p).unwrap();
+    let b = s.project(p).unwrap();
+    assert!((b[0] - ((a[0] + 0.5) * sx - 0.5)).abs() < 1e-9);
+    assert!((b[1] - ((a[1] + 0.5) * sy - 0.5)).abs() < 1e-9);
+    assert!(cam.scaled(0, 10).is_err());
+}
+
+#[test]
+fn camera_info_round_trip_is_bit_exact() {
+    let cam = strong_cam();
+    let text = cam.to_camera_info_yaml("front camera");
+    let back = CameraModel::from_camera_info_yaml(&text).unwrap();
+    assert_eq!(back, cam);
+    let info = CameraInfo::from_yaml(&text).unwrap();
+    assert_eq!(info.camera_name, "front camera");
+    assert_eq!(info.distortion_model, "plumb_bob");
+    assert_eq!(info.projection[0], cam.intrinsics.fx);
+    // Through a file.
+    let dir = std::env::temp_dir().join(format!("lanekit-caminfo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("cam.yaml");
+    cam.save_camera_info(&path, "cam0").unwrap();
+    assert_eq!(CameraModel::load_camera_info(&path).unwrap(), cam);
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert!(matches!(
+        CameraModel::load_camera_info(dir.join("missing.yaml")),
+        Err(LaneError::Io(_))
+    ));
+}
+
+/// A camera_info file in the exact layout `camera_calibration` writes (ROS
+/// wiki example for a narrow stereo camera), plus comments, quotes and a
+/// `data` list wrapped over lines as hand-edited files often have.
+const ROS_YAML: &str = "# calibrated 2019-04-01 with camera_calibration
+image_width: 640
+image_height: 480
+camera_name: 'narrow_stereo/left'   # quoted name
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [ 423.68, 0.        , 321.18,
+          0.        , 423.68, 236.92,
+          0.        , 0.        , 1.        ]
+distortion_model: \"plumb_bob\"
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [-0.326, 0.10, 0.00046, -0.00072, 0.]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1., 0., 0., 0., 1., 0., 0., 0., 1.]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [ 323.53, 0., 313.42, 0., 0., 367.69, 234.50, 0., 0., 0., 1., 0.]
+";
+
+#[test]
+fn camera_info_parses_real_world_text() {
+    let info = CameraInfo::from_yaml(ROS_YAML).unwrap();
+    let k = info.camera.intrinsics;
+    assert_eq!((k.width, k.height), (640, 480));
+    assert_eq!(
+        (k.fx, k.fy, k.cx, k.cy, k.skew),
+        (423.68, 423.68, 321.18, 236.92, 0.0)
+    );
+    assert_eq!(
+        info.camera.distortion.to_array(),
+        [-0.326, 0.10, 0.00046, -0.00072, 0.0]
+    );
+    assert_eq!(info.camera_name, "narrow_stereo/left");
+    assert_eq!(info.projection[2], 313.42);
+    assert_eq!(info.projection[5], 367.69);
+    // CRLF line ends and a block-style data list are accepted too.
+    let crlf = ROS_YAML.replace('\n', "\r\n");
+    assert_eq!(CameraInfo::from_yaml(&crlf).unwrap(), info);
+    let block = ROS_YAML.replace(
+        "  data: [-0.326, 0.10, 0.00046, -0.00072, 0.]",
+        "  data:\n  - -0.326\n  - 0.10\n  - 0.00046\n  - -0.00072\n  - 0.",
+    );
+    assert_eq!(CameraInfo::from_yaml(&block).unwrap().camera, info.camera);
+}
+
+#[test]
+fn camera_info_rejects_malformed_text() {
+    let missing = ROS_YAML.replace("image_width: 640\n", "");
+    assert!(matches!(
+        CameraInfo::from_yaml(&missing),
+        Err(LaneError::Io(_))
+    ));
+    let unterminated = ROS_YAML.replace("0.        , 0.        , 1.        ]", "0., 0., 1.");
+    assert!(CameraInfo::from_yaml(&unterminated).is_err());
+    let bad_num = ROS_YAML.replace("423.68, 0.        , 321.18", "423.68, zero, 321.18");
+    assert!(matches!(
+        CameraInfo::from_yaml(&bad_num),
+        Err(LaneError::Io(_))
+    ));
+    let wrong_count = ROS_YAML.replace(
+        "  cols: 5\n  data: [-0.326, 0.10,",
+        "  cols: 5\n  data: [0.10,",
+    );
+    assert!(CameraInfo::from_yaml(&wrong_count).is_err());
+    let fisheye = ROS_YAML.replace("\"plumb_bob\"", "equidistant");
+    assert!(matches!(
+        CameraInfo::from_yaml(&fisheye),
+        Err(LaneError::InvalidConfig(_))
+    ));
+    let neg_f = ROS_YAML.replace("[ 423.68,", "[ -423.68,");
+    assert!(matches!(
+        CameraInfo::from_yaml(&neg_f),
+        Err(LaneError::InvalidConfig(_))
+    ));
+    assert!(CameraInfo::from_yaml("").is_err());
+    assert!(CameraInfo::from_yaml("\u{0}\u{1}: [").is_err());
+}
