@@ -324,6 +324,52 @@ impl CameraModel {
         (px[0].is_finite() && px[1].is_finite()).then_some(px)
     }
 
+    /// `true` when the distortion is locally invertible and orientation
+    /// preserving at the normalised point (radial factor and Jacobian
+    /// determinant > 0): the point lies before the fold of the polynomial.
+    pub fn distortion_invertible_at(&self, xn: [f64; 2]) -> bool {
+        let d = &self.distortion;
+        if d.is_zero() {
+            return true;
+        }
+        let r2 = xn[0] * xn[0] + xn[1] * xn[1];
+        let radial = 1.0 + ((d.k3 * r2 + d.k2) * r2 + d.k1) * r2;
+        let j = distort_jacobian(d, xn);
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        radial > 0.0 && det > 0.0
+    }
+
+    /// As [`project`](Self::project) but also `None` beyond the fold of the
+    /// distortion polynomial (see [`distortion_invertible_at`](Self::distortion_invertible_at)),
+    /// where a strong lens model would map far-off points back into the image.
+    pub fn project_checked(&self, p_cam: [f64; 3]) -> Option<[f64; 2]> {
+        let [x, y, z] = p_cam;
+        if !(x.is_finite() && y.is_finite() && z.is_finite()) || z <= 0.0 {
+            return None;
+        }
+        let xn = [x / z, y / z];
+        if !self.distortion_invertible_at(xn) {
+            return None;
+        }
+        let px = self
+            .intrinsics
+            .normalized_to_pixel(self.distort_normalized(xn));
+        (px[0].is_finite() && px[1].is_finite()).then_some(px)
+    }
+
+    /// As [`distort_pixel`](Self::distort_pixel), `None` for non-finite results
+    /// or beyond the fold of the distortion polynomial.
+    pub fn distort_pixel_checked(&self, px: [f64; 2]) -> Option<[f64; 2]> {
+        let xn = self.intrinsics.pixel_to_normalized(px);
+        if !(xn[0].is_finite() && xn[1].is_finite() && self.distortion_invertible_at(xn)) {
+            return None;
+        }
+        let p = self
+            .intrinsics
+            .normalized_to_pixel(self.distort_normalized(xn));
+        (p[0].is_finite() && p[1].is_finite()).then_some(p)
+    }
+
     /// Projects a point in the optical frame (m) to the ideal (undistorted) pixel
     /// with the same `K`. `None` for `z ≤ 0` or non-finite input.
     pub fn project_ideal(&self, p_cam: [f64; 3]) -> Option<[f64; 2]> {
