@@ -51,7 +51,8 @@ pub enum Discretization {
         min_lookahead: f64,
     },
     /// Fixed stage length (spatial MPC). Stage `k` covers `ds` metres of path
-    /// and lasts `dt_k = ds / max(v_k, v_min)` seconds, so the horizon always
+    /// and lasts `dt_k = ds / max(v_k, v_min, v_min_model)` seconds (the model
+    /// is evaluated at that same floored speed), so the horizon always
     /// spans `horizon · ds` metres. This keeps the closed-loop behaviour
     /// nearly independent of speed (a time-stepped horizon shrinks at low
     /// speed and grows roughly like `v²` in lateral gain at high speed).

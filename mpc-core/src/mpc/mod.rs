@@ -39,13 +39,13 @@
 //! (most lane-keeping steps have no active constraint and never reach the
 //! interior-point solver) and its dense QP has only `N` (+ slacks)
 //! variables. Measured with `cargo bench -p benches --bench mpc` (x86 dev
-//! box, 2 shared cores, recorded closed loop on a sine road, mean step
-//! time): N = 10/20/30/50 condensed 18/33/50/96 µs vs sparse
-//! 122/227/325/606 µs with inactive constraints; with active constraints
-//! (tight rate limit, lane bounds, pushes; 19–27 % of steps constrained)
-//! condensed 59/184/408 µs vs sparse 200/418/631 µs for N = 10/20/30, and
-//! at N = 50 the two are comparable (≈ 1.2–1.5 ms; the dense lane rows make
-//! the condensed KKT system dense).
+//! box, 2 cores shared with other jobs, so figures vary by up to 2×; mean
+//! step time over a recorded closed loop on a sine road): N = 10/20/30/50
+//! condensed 18/33/50/96 µs vs sparse 122/227/325/606 µs with inactive
+//! constraints; with active constraints (tight rate limit, lane bounds,
+//! pushes; 19–27 % of the steps constrained) condensed 59/184/408 µs vs
+//! sparse 200/418/631 µs for N = 10/20/30, and at N = 50 (a later, more
+//! loaded run) condensed 0.88 ms vs sparse 1.11 ms.
 
 mod condensed;
 pub mod config;
