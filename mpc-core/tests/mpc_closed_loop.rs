@@ -234,3 +234,37 @@ fn shared_harness_camera_rate_straight_and_curve() {
         }
     }
 }
+
+/// With the Riccati terminal cost even a very short horizon (3 stages,
+/// 0.45 m) stabilises the loop.
+#[test]
+fn short_horizon_is_stable_with_terminal_cost() {
+    let sim = common::SimConfig::default();
+    for model in [
+        PredictionModel::Kinematic {
+            steer_time_constant: 0.1,
+        },
+        PredictionModel::Dynamic,
+    ] {
+        let cfg = MpcConfig {
+            horizon: 3,
+            model,
+            time_budget_s: f64::INFINITY,
+            ..MpcConfig::default()
+        };
+        for sc in [common::straight_offset(0.1, 3.0), common::circle(4.0, 3.0)] {
+            let mut mpc = LateralMpc::new(cfg.clone()).unwrap();
+            let r = common::run(&mut mpc, &sc, &sim).unwrap();
+            assert!(
+                r.max_abs_e_y < 0.15,
+                "{model:?} {}: {}",
+                sc.name,
+                r.max_abs_e_y
+            );
+            let tail = r.tail_max_abs_e_y(0.25);
+            // Measured: kinematic circle 0.009 m; with P_f = Q instead of the
+            // Riccati cost-to-go the same loop settles at 0.024 m.
+            assert!(tail < 0.015, "{model:?} {}: tail {tail}", sc.name);
+        }
+    }
+}
