@@ -246,3 +246,77 @@ fn camera_info_rejects_malformed_text() {
     assert!(CameraInfo::from_yaml("").is_err());
     assert!(CameraInfo::from_yaml("\u{0}\u{1}: [").is_err());
 }
+
+// ---- OpenCV parity (scripts/fixtures/opencv_geometry.py, opencv-python-headless 5.1.0.95) ----
+
+fn fixture() -> serde_json::Value {
+    serde_json::from_str(include_str!("data/opencv_geometry.json")).unwrap()
+}
+
+fn camera_from(k: &serde_json::Value, d: &serde_json::Value, w: u32, h: u32) -> CameraModel {
+    let k: Vec<Vec<f64>> = serde_json::from_value(k.clone()).unwrap();
+    let d: Vec<f64> = serde_json::from_value(d.clone()).unwrap();
+    CameraModel::new(
+        CameraIntrinsics {
+            fx: k[0][0],
+            fy: k[1][1],
+            cx: k[0][2],
+            cy: k[1][2],
+            skew: k[0][1],
+            width: w,
+            height: h,
+        },
+        Distortion::from_array([d[0], d[1], d[2], d[3], d[4]]),
+    )
+    .unwrap()
+}
+
+#[test]
+fn undistort_points_parity_with_opencv() {
+    let fx = fixture();
+    let u = &fx["undistort_points"];
+    let cam = camera_from(&u["K"], &u["D"], 1280, 720);
+    let px: Vec<[f64; 2]> = serde_json::from_value(u["pixels"].clone()).unwrap();
+    let cv: Vec<[f64; 2]> = serde_json::from_value(u["undistorted"].clone()).unwrap();
+    assert_eq!(px.len(), 63);
+    let mut worst: f64 = 0.0;
+    for (p, c) in px.iter().zip(&cv) {
+        let ours = cam.undistort_pixel(*p).unwrap();
+        let e = (ours[0] - c[0]).abs().max((ours[1] - c[1]).abs());
+        worst = worst.max(e);
+        assert!(e <= 1e-6, "{p:?}: ours {ours:?} cv {c:?}");
+    }
+    println!("undistortPoints parity: max error {worst:.3e} px");
+    // The default OpenCV criteria (5 iterations) are far from converged at the
+    // corners of this strong lens: the fixture must hold the converged values.
+    let cv5: Vec<[f64; 2]> =
+        serde_json::from_value(u["undistorted_default_criteria"].clone()).unwrap();
+    let gap = cv
+        .iter()
+        .zip(&cv5)
+        .map(|(a, b)| (a[0] - b[0]).abs().max((a[1] - b[1]).abs()))
+        .fold(0.0, f64::max);
+    assert!(gap > 0.01, "default criteria already converged? {gap}");
+}
+
+#[test]
+fn project_points_parity_with_opencv() {
+    let fx = fixture();
+    let p = &fx["project_points"];
+    let cam = camera_from(&p["K"], &p["D"], 1280, 720);
+    let r: Vec<Vec<f64>> = serde_json::from_value(p["R"].clone()).unwrap();
+    let t: Vec<f64> = serde_json::from_value(p["tvec"].clone()).unwrap();
+    let obj: Vec<[f64; 3]> = serde_json::from_value(p["object"].clone()).unwrap();
+    let cv: Vec<[f64; 2]> = serde_json::from_value(p["pixels"].clone()).unwrap();
+    let mut worst: f64 = 0.0;
+    for (o, c) in obj.iter().zip(&cv) {
+        let pc: Vec<f64> = (0..3)
+            .map(|i| r[i][0] * o[0] + r[i][1] * o[1] + r[i][2] * o[2] + t[i])
+            .collect();
+        let ours = cam.project([pc[0], pc[1], pc[2]]).unwrap();
+        let e = (ours[0] - c[0]).abs().max((ours[1] - c[1]).abs());
+        worst = worst.max(e);
+        assert!(e <= 1e-6, "{o:?}: ours {ours:?} cv {c:?}");
+    }
+    println!("projectPoints parity: max error {worst:.3e} px");
+}

@@ -240,3 +240,122 @@ fn rotation_matrix_rotates_counter_clockwise_on_screen() {
     let c = m * Vector3::new(319.5, 239.5, 1.0);
     assert!((c.x - 319.5).abs() < 1e-12 && (c.y - 239.5).abs() < 1e-12);
 }
+
+// ---- OpenCV parity (scripts/fixtures/opencv_geometry.py, opencv-python-headless 5.1.0.95) ----
+
+fn fixture() -> serde_json::Value {
+    serde_json::from_str(include_str!("data/opencv_geometry.json")).unwrap()
+}
+
+#[test]
+fn perspective_transform_parity_with_opencv() {
+    let fx = fixture();
+    for case in fx["perspective_transform"].as_array().unwrap() {
+        let pts = |k: &str| -> [[f64; 2]; 4] {
+            let v: Vec<[f64; 2]> = serde_json::from_value(case[k].clone()).unwrap();
+            [v[0], v[1], v[2], v[3]]
+        };
+        let hcv: Vec<Vec<f64>> = serde_json::from_value(case["H"].clone()).unwrap();
+        let hex: Vec<Vec<f64>> = serde_json::from_value(case["H_exact"].clone()).unwrap();
+        let cv_err = case["cv_rel_error_vs_exact"].as_f64().unwrap();
+        let h = perspective_transform(&pts("src"), &pts("dst")).unwrap();
+        let scale = hex.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        // OpenCV 5.1 is itself up to ~2e-7 relative off the exact solution of its
+        // system for the badly conditioned random sets; to 1e-9 where it is exact.
+        let tol_cv = 1e-9f64.max(2.0 * cv_err);
+        for i in 0..3 {
+            for j in 0..3 {
+                let e_ex = (h[(i, j)] - hex[i][j]).abs() / scale;
+                assert!(
+                    e_ex <= 1e-12,
+                    "H[{i}][{j}] {} vs exact {} (rel {e_ex:e})",
+                    h[(i, j)],
+                    hex[i][j]
+                );
+                let e = (h[(i, j)] - hcv[i][j]).abs() / scale;
+                assert!(
+                    e <= tol_cv,
+                    "H[{i}][{j}] {} vs cv {} (rel {e:e})",
+                    h[(i, j)],
+                    hcv[i][j]
+                );
+            }
+        }
+    }
+    // At least the well-conditioned cases hold the 1e-9 bound against OpenCV itself.
+    let tight = fx["perspective_transform"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["cv_rel_error_vs_exact"].as_f64().unwrap() < 1e-12)
+        .count();
+    assert!(tight >= 2);
+}
+
+#[test]
+fn rotation_matrix_parity_with_opencv() {
+    let fx = fixture();
+    for case in fx["rotation_matrix_2d"].as_array().unwrap() {
+        let c: [f64; 2] = serde_json::from_value(case["center"].clone()).unwrap();
+        let m = rotation_matrix_2d(
+            c,
+            case["angle_deg"].as_f64().unwrap(),
+            case["scale"].as_f64().unwrap(),
+        );
+        let mcv: Vec<Vec<f64>> = serde_json::from_value(case["M"].clone()).unwrap();
+        for i in 0..2 {
+            for j in 0..3 {
+                assert!(
+                    (m[(i, j)] - mcv[i][j]).abs() <= 1e-12,
+                    "{case}: M[{i}][{j}] {} vs {}",
+                    m[(i, j)],
+                    mcv[i][j]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn mount_projection_parity_with_opencv() {
+    let fx = fixture();
+    let mp = &fx["mount_projection"];
+    let k: Vec<Vec<f64>> = serde_json::from_value(mp["K"].clone()).unwrap();
+    let d: Vec<f64> = serde_json::from_value(mp["D"].clone()).unwrap();
+    let c = CameraModel::new(
+        CameraIntrinsics {
+            fx: k[0][0],
+            fy: k[1][1],
+            cx: k[0][2],
+            cy: k[1][2],
+            skew: k[0][1],
+            width: 640,
+            height: 480,
+        },
+        Distortion::from_array([d[0], d[1], d[2], d[3], d[4]]),
+    )
+    .unwrap();
+    for case in mp["cases"].as_array().unwrap() {
+        let m = &case["mount"];
+        let mount = CameraMount {
+            x: m["x"].as_f64().unwrap(),
+            y: m["y"].as_f64().unwrap(),
+            height: m["height"].as_f64().unwrap(),
+            roll: m["roll"].as_f64().unwrap(),
+            pitch: m["pitch"].as_f64().unwrap(),
+            yaw: m["yaw"].as_f64().unwrap(),
+        };
+        let ground: Vec<[f64; 2]> = serde_json::from_value(case["ground"].clone()).unwrap();
+        let px: Vec<[f64; 2]> = serde_json::from_value(case["pixels"].clone()).unwrap();
+        for (g, p) in ground.iter().zip(&px) {
+            let ours = mount.ground_to_pixel(&c, g[0], g[1]).unwrap();
+            assert!(
+                (ours[0] - p[0]).abs() <= 1e-6 && (ours[1] - p[1]).abs() <= 1e-6,
+                "{g:?}: {ours:?} vs {p:?}"
+            );
+            // And back to the ground through the iterative undistortion.
+            let back = mount.pixel_to_ground(&c, *p).unwrap();
+            assert!((back[0] - g[0]).abs() <= 1e-6 && (back[1] - g[1]).abs() <= 1e-6);
+        }
+    }
+}
