@@ -11,9 +11,13 @@
 //!   the result is bit-exact with OpenCV.
 //! - HLS: `H` in `0..=180` (2 degrees per level; OpenCV can round a hue just
 //!   below 360 degrees up to 180), `L` and `S` in `0..=255`. OpenCV computes
-//!   HLS in `f32`; this module repeats the same `f32` operations.
-//! - Grey: `Y = (4899 R + 9617 G + 1868 B + 8192) >> 14` (OpenCV's 14-bit
-//!   fixed-point BT.601 weights), bit-exact with OpenCV.
+//!   HLS in `f32`; this module repeats the same `f32` operations (including
+//!   the fused multiply-adds of OpenCV 5's vectorised path), bit-exact with
+//!   OpenCV 5.1 on all 2^24 colours.
+//! - Grey: `Y = (9798 R + 19235 G + 3735 B + 16384) >> 15` (BT.601 weights
+//!   in 15-bit fixed point), bit-exact with OpenCV 5.1 on all 2^24 colours.
+//!   (OpenCV 3/4's 14-bit `(4899 R + 9617 G + 1868 B + 8192) >> 14` differs
+//!   by 1 level on 43 864 colours, about 0.26 %.)
 //!
 //! The per-pixel functions ([`channel_pixel`]) compute only the requested
 //! channel (for example `HsvS` never computes the hue), which is what the
@@ -139,7 +143,7 @@ fn sat_u8_f32(x: f32) -> u8 {
 }
 
 /// HLS `(h in degrees 0..360, l in 0..1, s in 0..1)` in `f32`, repeating
-/// OpenCV's `RGB2HLS_f` operation by operation.
+/// OpenCV 5's `RGB2HLS_f` (vectorised) operation by operation.
 #[inline(always)]
 fn hls_f32(r: i32, g: i32, b: i32) -> (f32, f32, f32) {
     const INV255: f32 = 1.0 / 255.0;
@@ -168,19 +172,23 @@ fn hls_f32(r: i32, g: i32, b: i32) -> (f32, f32, f32) {
         s = if l < 0.5 {
             diff / (vmax + vmin)
         } else {
-            diff / (2.0 - vmax - vmin)
+            diff / (2.0 - (vmax + vmin))
         };
         diff = 60.0 / diff;
+        // OpenCV 5's vectorised path uses fused multiply-adds here; with
+        // them the result is bit-exact on all 2^24 colours.
         h = if vmax == r {
-            (g - b) * diff
+            let t = (g - b) * diff;
+            if t < 0.0 {
+                (g - b).mul_add(diff, 360.0)
+            } else {
+                t
+            }
         } else if vmax == g {
-            (b - r) * diff + 120.0
+            (b - r).mul_add(diff, 120.0)
         } else {
-            (r - g) * diff + 240.0
+            (r - g).mul_add(diff, 240.0)
         };
-        if h < 0.0 {
-            h += 360.0;
-        }
     }
     (h, l, s)
 }
@@ -200,10 +208,10 @@ fn hls_s(r: i32, g: i32, b: i32) -> u8 {
     sat_u8_f32(hls_f32(r, g, b).2 * 255.0)
 }
 
-/// Grey level, OpenCV `COLOR_BGR2GRAY` 8-bit fixed point.
+/// Grey level, OpenCV 5 `COLOR_BGR2GRAY` 8-bit fixed point (15 bits).
 #[inline(always)]
 fn gray(r: i32, g: i32, b: i32) -> u8 {
-    ((r * 4899 + g * 9617 + b * 1868 + (1 << 13)) >> 14) as u8
+    ((r * 9798 + g * 19235 + b * 3735 + (1 << 14)) >> 15) as u8
 }
 
 /// The value of channel `ch` of one pixel `p` stored in `order`.
