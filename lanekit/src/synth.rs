@@ -114,7 +114,12 @@ pub struct Marking {
 impl Marking {
     /// A solid marking of `width` metres along `polyline` (world metres).
     pub fn solid(polyline: Vec<[f64; 2]>, width: f64, color: MarkingColor) -> Self {
-        Self { polyline, width, dashed: None, color }
+        Self {
+            polyline,
+            width,
+            dashed: None,
+            color,
+        }
     }
 
     /// Checks: at least two finite points within ±1e6 m, width finite in
@@ -212,14 +217,24 @@ pub enum Ground {
 impl std::fmt::Debug for Ground {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Ground::Procedural { asphalt_gray, noise_amplitude, markings, shadows } => f
+            Ground::Procedural {
+                asphalt_gray,
+                noise_amplitude,
+                markings,
+                shadows,
+            } => f
                 .debug_struct("Procedural")
                 .field("asphalt_gray", asphalt_gray)
                 .field("noise_amplitude", noise_amplitude)
                 .field("markings", &markings.len())
                 .field("shadows", &shadows.len())
                 .finish(),
-            Ground::Texture { image, px_per_m, origin_px, y_down } => f
+            Ground::Texture {
+                image,
+                px_per_m,
+                origin_px,
+                y_down,
+            } => f
                 .debug_struct("Texture")
                 .field("size", &image.dimensions())
                 .field("px_per_m", px_per_m)
@@ -235,11 +250,18 @@ impl Ground {
     /// finite > 0, origin finite).
     pub fn validate(&self) -> Result<(), LaneError> {
         match self {
-            Ground::Procedural { markings, shadows, .. } => {
+            Ground::Procedural {
+                markings, shadows, ..
+            } => {
                 markings.iter().try_for_each(Marking::validate)?;
                 shadows.iter().try_for_each(Shadow::validate)
             }
-            Ground::Texture { image, px_per_m, origin_px, .. } => {
+            Ground::Texture {
+                image,
+                px_per_m,
+                origin_px,
+                ..
+            } => {
                 if image.width() == 0 || image.height() == 0 {
                     return Err(LaneError::BadImage("ground texture is empty".into()));
                 }
@@ -264,14 +286,25 @@ impl Ground {
 pub const MONOSIM_START_POSE: [f64; 3] = [0.0, -46.0, 135.0 * std::f64::consts::PI / 180.0];
 
 /// Loads the original authors' track texture (`data/monosim/track00.png`,
-/// 8192 × 8192 px) with its documented mapping: 64 px/m, world origin at
-/// pixel (4096, 4096), `x = (col − 4096)/64`, `y = (row − 4096)/64`.
+/// 8192 × 8192 px) with its documented mapping: 64 px/m, world origin at the
+/// pixel corner (4096, 4096), `x = (col − 4096)/64`, `y = (row − 4096)/64`
+/// with `col`, `row` measured from the image's top-left *corner*. In this
+/// crate's convention (pixel centres at integer coordinates) that is
+/// `origin_px = [4095.5, 4095.5]`: fitting the centre-line formula ± 0.5 m to
+/// the drawn lines over the whole lap gives a residual shift of 0.002 px and
+/// 0.005 px with this origin (−0.50 px in both axes with 4096), and a normal
+/// residual of 3.7 mm RMS (1.0 cm max) from the drawing itself.
 pub fn monosim_texture(path: impl AsRef<std::path::Path>) -> Result<Ground, LaneError> {
     let path = path.as_ref();
     let img = image::open(path)
         .map_err(|e| LaneError::Io(format!("{}: {e}", path.display())))?
         .to_rgb8();
-    Ok(Ground::Texture { image: img, px_per_m: 64.0, origin_px: [4096.0, 4096.0], y_down: true })
+    Ok(Ground::Texture {
+        image: img,
+        px_per_m: 64.0,
+        origin_px: [4095.5, 4095.5],
+        y_down: true,
+    })
 }
 
 /// The monosim centre line, `x = r cos t`, `y = −r sin t`,
@@ -323,8 +356,8 @@ fn pinhole_model(width: u32, height: u32, f: f64) -> CameraModel {
         intrinsics: CameraIntrinsics {
             fx: f,
             fy: f,
-            cx: (width as f64 - 1.0) / 2.0 + 0.5,
-            cy: (height as f64 - 1.0) / 2.0 + 0.5,
+            cx: width as f64 / 2.0,
+            cy: height as f64 / 2.0,
             skew: 0.0,
             width,
             height,
@@ -379,8 +412,8 @@ impl SynthConfig {
         }
     }
 
-    /// Checks the camera and mount, a camera above the ground (height finite
-    /// > 0), at most 2^26 pixels, brightness in [0, 10] and sensor noise in
+    /// Checks the camera and mount, a camera above the ground (height finite,
+    /// positive), at most 2^26 pixels, brightness in [0, 10] and sensor noise in
     /// [0, 100].
     pub fn validate(&self) -> Result<(), LaneError> {
         self.camera.validate()?;
@@ -392,10 +425,18 @@ impl SynthConfig {
                 m.height
             )));
         }
-        if ![m.x, m.y, m.roll, m.pitch, m.yaw].iter().all(|v| v.is_finite()) {
-            return Err(LaneError::InvalidConfig("SynthConfig::mount must be finite".into()));
+        if ![m.x, m.y, m.roll, m.pitch, m.yaw]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            return Err(LaneError::InvalidConfig(
+                "SynthConfig::mount must be finite".into(),
+            ));
         }
-        let (w, h) = (self.camera.intrinsics.width as u64, self.camera.intrinsics.height as u64);
+        let (w, h) = (
+            self.camera.intrinsics.width as u64,
+            self.camera.intrinsics.height as u64,
+        );
         if w == 0 || h == 0 || w * h > 1 << 26 {
             return Err(LaneError::InvalidConfig(format!(
                 "SynthConfig::camera size {w}x{h} must be non-empty and at most 2^26 pixels"
@@ -492,8 +533,14 @@ fn build_table(cam: &CameraModel, mount: &CameraMount) -> Vec<Ray> {
             let c11 = corners[(v + 1) * (w + 1) + u + 1];
             let (j, fp) = match (c00, c10, c01, c11) {
                 (Some(a), Some(b), Some(c), Some(d)) if kind == KIND_GROUND => {
-                    let ju = [(b[0] + d[0] - a[0] - c[0]) / 2.0, (b[1] + d[1] - a[1] - c[1]) / 2.0];
-                    let jv = [(c[0] + d[0] - a[0] - b[0]) / 2.0, (c[1] + d[1] - a[1] - b[1]) / 2.0];
+                    let ju = [
+                        (b[0] + d[0] - a[0] - c[0]) / 2.0,
+                        (b[1] + d[1] - a[1] - c[1]) / 2.0,
+                    ];
+                    let jv = [
+                        (c[0] + d[0] - a[0] - b[0]) / 2.0,
+                        (c[1] + d[1] - a[1] - b[1]) / 2.0,
+                    ];
                     let det = (ju[0] * jv[1] - ju[1] * jv[0]).abs().sqrt();
                     ([ju[0], ju[1], jv[0], jv[1]], det)
                 }
@@ -542,7 +589,15 @@ struct Grid {
 
 impl Grid {
     fn empty() -> Self {
-        Self { x0: 0.0, y0: 0.0, inv_cell: 1.0, nx: 0, ny: 0, start: vec![0], items: Vec::new() }
+        Self {
+            x0: 0.0,
+            y0: 0.0,
+            inv_cell: 1.0,
+            nx: 0,
+            ny: 0,
+            start: vec![0],
+            items: Vec::new(),
+        }
     }
 
     fn build(segs: &[Seg]) -> Self {
@@ -553,7 +608,12 @@ impl Grid {
         let bbox = |s: &Seg| {
             let b = [s.a[0] + s.dir[0] * s.len, s.a[1] + s.dir[1] * s.len];
             let e = reach(s) + s.half_w + FOOTPRINT_CAP_M; // along-extension + lateral reach
-            [s.a[0].min(b[0]) - e, s.a[1].min(b[1]) - e, s.a[0].max(b[0]) + e, s.a[1].max(b[1]) + e]
+            [
+                s.a[0].min(b[0]) - e,
+                s.a[1].min(b[1]) - e,
+                s.a[0].max(b[0]) + e,
+                s.a[1].max(b[1]) + e,
+            ]
         };
         let mut lo = [f64::INFINITY; 2];
         let mut hi = [f64::NEG_INFINITY; 2];
@@ -604,7 +664,15 @@ impl Grid {
                 }
             }
         }
-        Self { x0: lo[0], y0: lo[1], inv_cell: inv, nx, ny, start, items }
+        Self {
+            x0: lo[0],
+            y0: lo[1],
+            inv_cell: inv,
+            nx,
+            ny,
+            start,
+            items,
+        }
     }
 
     #[inline]
@@ -625,7 +693,10 @@ impl Grid {
 
 /// Conservative test: can a point of the cell be within the segment's reach?
 fn seg_near_cell(s: &Seg, lo: [f64; 2], cell: f64, cx: usize, cy: usize) -> bool {
-    let centre = [lo[0] + (cx as f64 + 0.5) * cell, lo[1] + (cy as f64 + 0.5) * cell];
+    let centre = [
+        lo[0] + (cx as f64 + 0.5) * cell,
+        lo[1] + (cy as f64 + 0.5) * cell,
+    ];
     let half_diag = cell * std::f64::consts::FRAC_1_SQRT_2;
     let reach = s.half_w + FOOTPRINT_CAP_M;
     let ext = reach; // along-extension beyond the segment ends
@@ -679,10 +750,17 @@ struct ProcWorld {
     grid: Grid,
     colors: Vec<[f32; 3]>,
     shadows: Vec<ShadowPoly>,
+    lattice: Vec<f32>,
 }
 
 impl ProcWorld {
-    fn new(asphalt_gray: u8, noise_amplitude: u8, markings: &[Marking], shadows: &[Shadow]) -> Self {
+    fn new(
+        asphalt_gray: u8,
+        noise_amplitude: u8,
+        markings: &[Marking],
+        shadows: &[Shadow],
+        seed: u64,
+    ) -> Self {
         let mut colors: Vec<[f32; 3]> = Vec::new();
         let mut segs = Vec::new();
         for m in markings {
@@ -695,7 +773,13 @@ impl ProcWorld {
                 }
             };
             let total: f64 = m.polyline.windows(2).map(|w| dist(w[0], w[1])).sum();
-            let dash = m.dashed.and_then(|(on, off)| if off > 0.0 { Some((on, on + off)) } else { None });
+            let dash = m.dashed.and_then(|(on, off)| {
+                if off > 0.0 {
+                    Some((on, on + off))
+                } else {
+                    None
+                }
+            });
             let mut s0 = 0.0;
             for w in m.polyline.windows(2) {
                 let len = dist(w[0], w[1]);
@@ -719,11 +803,25 @@ impl ProcWorld {
         let shadows = shadows
             .iter()
             .map(|s| {
-                let mut bbox = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+                let mut bbox = [
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::NEG_INFINITY,
+                ];
                 for p in &s.polygon {
-                    bbox = [bbox[0].min(p[0]), bbox[1].min(p[1]), bbox[2].max(p[0]), bbox[3].max(p[1])];
+                    bbox = [
+                        bbox[0].min(p[0]),
+                        bbox[1].min(p[1]),
+                        bbox[2].max(p[0]),
+                        bbox[3].max(p[1]),
+                    ];
                 }
-                ShadowPoly { pts: s.polygon.clone(), bbox, factor: s.factor as f32 }
+                ShadowPoly {
+                    pts: s.polygon.clone(),
+                    bbox,
+                    factor: s.factor as f32,
+                }
             })
             .collect();
         Self {
@@ -733,6 +831,7 @@ impl ProcWorld {
             grid,
             colors,
             shadows,
+            lattice: build_lattice(seed),
         }
     }
 
@@ -751,8 +850,11 @@ impl ProcWorld {
                 continue;
             }
             let n = [-s.dir[1], s.dir[0]];
-            let en = ((n[0] * ju[0] + n[1] * ju[1]).abs() + (n[0] * jv[0] + n[1] * jv[1]).abs())
-                .clamp(FOOTPRINT_MIN_M, FOOTPRINT_CAP_M);
+            // The pixel footprint projected on the normal: the sum of two
+            // uniform widths (a trapezoid), exact for an affine footprint.
+            let na = (n[0] * ju[0] + n[1] * ju[1]).abs();
+            let nb = (n[0] * jv[0] + n[1] * jv[1]).abs();
+            let en = (na + nb).clamp(FOOTPRINT_MIN_M, FOOTPRINT_CAP_M);
             if lat.abs() >= hw + en * 0.5 {
                 continue;
             }
@@ -764,7 +866,9 @@ impl ProcWorld {
             if a < -ext || a > s.len + ext {
                 continue;
             }
-            let lat_cov = overlap(lat - en * 0.5, lat + en * 0.5, -hw, hw) / en;
+            let scale = en / (na + nb).max(FOOTPRINT_MIN_M);
+            let (wa, wb) = (na * scale, nb * scale);
+            let lat_cov = trapezoid_cdf(hw - lat, wa, wb) - trapezoid_cdf(-hw - lat, wa, wb);
             let sc = s.s0 + a;
             let along = dash_overlap(sc - et * 0.5, sc + et * 0.5, s.total, s.dash) / et;
             let c = lat_cov * along;
@@ -777,9 +881,28 @@ impl ProcWorld {
     }
 }
 
+/// CDF at `x` of the sum of two centred uniform variables of widths `a` and
+/// `b` (a trapezoid density; a box when one width is zero).
 #[inline]
-fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
-    (a1.min(b1) - a0.max(b0)).max(0.0)
+fn trapezoid_cdf(x: f64, a: f64, b: f64) -> f64 {
+    let (a, b) = if a >= b { (a, b) } else { (b, a) };
+    if a <= 0.0 {
+        return if x >= 0.0 { 1.0 } else { 0.0 };
+    }
+    let ax = -x.abs();
+    let lo = if ax <= -(a + b) * 0.5 {
+        0.0
+    } else if ax < -(a - b) * 0.5 {
+        let t = ax + (a + b) * 0.5;
+        t * t / (2.0 * a * b)
+    } else {
+        0.5 + ax / a
+    };
+    if x < 0.0 {
+        lo
+    } else {
+        1.0 - lo
+    }
 }
 
 /// Measure of the painted part of [lo, hi] on a polyline of length `total`.
@@ -872,7 +995,11 @@ struct TexWorld {
 impl TexWorld {
     fn new(image: RgbImage, px_per_m: f64, origin: [f64; 2], y_down: bool) -> Self {
         let (w, h) = (image.width() as usize, image.height() as usize);
-        let mut mips = vec![Mip { w, h, data: image.into_raw() }];
+        let mut mips = vec![Mip {
+            w,
+            h,
+            data: image.into_raw(),
+        }];
         while let Some(last) = mips.last() {
             if last.w == 1 && last.h == 1 {
                 break;
@@ -893,7 +1020,7 @@ impl TexWorld {
 
     fn lod(&self, footprint_m: f32) -> u8 {
         let texels = f64::from(footprint_m) * self.px_per_m;
-        if !(texels > 1.0) {
+        if texels.is_nan() || texels <= 1.0 {
             return 0;
         }
         (texels.log2().floor() as usize).min(self.mips.len() - 1) as u8
@@ -928,18 +1055,20 @@ fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-#[inline]
-fn lattice(seed: u64, ix: i64, iy: i64) -> f32 {
-    let h = mix64(
-        seed ^ (ix as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ (iy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F),
-    );
-    ((h >> 40) as f32) * (2.0 / 16_777_216.0) - 1.0
+/// Side of the periodic lattice of the asphalt value noise (cells).
+const LATTICE_N: usize = 256;
+
+/// The seed's lattice of values in [-1, 1] (LATTICE_N² entries).
+fn build_lattice(seed: u64) -> Vec<f32> {
+    (0..LATTICE_N * LATTICE_N)
+        .map(|i| ((mix64(seed ^ mix64(i as u64)) >> 40) as f32) * (2.0 / 16_777_216.0) - 1.0)
+        .collect()
 }
 
-/// Value noise in [-1, 1] with cells of 1/inv_cell metres (smoothstep bilinear).
+/// Value noise in [-1, 1] with cells of 1/inv_cell metres (smoothstep
+/// bilinear over the periodic lattice; `shift` decorrelates octaves).
 #[inline]
-fn value_noise(seed: u64, x: f64, y: f64, inv_cell: f64) -> f32 {
+fn value_noise(lat: &[f32], x: f64, y: f64, inv_cell: f64, shift: usize) -> f32 {
     let fx = x * inv_cell;
     let fy = y * inv_cell;
     let ix = fx.floor();
@@ -948,11 +1077,15 @@ fn value_noise(seed: u64, x: f64, y: f64, inv_cell: f64) -> f32 {
     let ty = (fy - iy) as f32;
     let sx = tx * tx * (3.0 - 2.0 * tx);
     let sy = ty * ty * (3.0 - 2.0 * ty);
-    let (ix, iy) = (ix as i64, iy as i64);
-    let a = lattice(seed, ix, iy);
-    let b = lattice(seed, ix + 1, iy);
-    let c = lattice(seed, ix, iy + 1);
-    let d = lattice(seed, ix + 1, iy + 1);
+    let m = LATTICE_N - 1;
+    let x0 = ((ix as i64) as usize).wrapping_add(shift) & m;
+    let y0 = ((iy as i64) as usize).wrapping_add(shift.wrapping_mul(7)) & m;
+    let x1 = (x0 + 1) & m;
+    let y1 = (y0 + 1) & m;
+    let a = lat[y0 * LATTICE_N + x0];
+    let b = lat[y0 * LATTICE_N + x1];
+    let c = lat[y1 * LATTICE_N + x0];
+    let d = lat[y1 * LATTICE_N + x1];
     let top = a + (b - a) * sx;
     let bot = c + (d - c) * sx;
     top + (bot - top) * sy
@@ -1009,10 +1142,24 @@ impl SynthCamera {
         ground.validate()?;
         let mut table = build_table(&cfg.camera, &cfg.mount);
         let world = match ground {
-            Ground::Procedural { asphalt_gray, noise_amplitude, markings, shadows } => World::Procedural(
-                ProcWorld::new(asphalt_gray, noise_amplitude, &markings, &shadows),
-            ),
-            Ground::Texture { image, px_per_m, origin_px, y_down } => {
+            Ground::Procedural {
+                asphalt_gray,
+                noise_amplitude,
+                markings,
+                shadows,
+            } => World::Procedural(ProcWorld::new(
+                asphalt_gray,
+                noise_amplitude,
+                &markings,
+                &shadows,
+                cfg.seed,
+            )),
+            Ground::Texture {
+                image,
+                px_per_m,
+                origin_px,
+                y_down,
+            } => {
                 let tw = TexWorld::new(image, px_per_m, origin_px, y_down);
                 for r in table.iter_mut() {
                     r.lod = tw.lod(r.fp);
@@ -1154,7 +1301,11 @@ impl SynthCamera {
         let noise_seed = mix64(ctx.seed ^ 0x5EED_0F5E_4501_u64).wrapping_add(mix64(ctx.frame));
         for (u, (ray, px)) in rays.iter().zip(row.chunks_exact_mut(3)).enumerate() {
             let rgb = self.shade(ctx, ray);
-            let mut val = [rgb[0] * ctx.brightness, rgb[1] * ctx.brightness, rgb[2] * ctx.brightness];
+            let mut val = [
+                rgb[0] * ctx.brightness,
+                rgb[1] * ctx.brightness,
+                rgb[2] * ctx.brightness,
+            ];
             if ctx.noise_std > 0.0 {
                 let idx = (v * w + u) as u64;
                 let h1 = mix64(noise_seed ^ idx.wrapping_mul(0xD6E8_FEB8_6659_FD93));
@@ -1162,7 +1313,8 @@ impl SynthCamera {
                 let bits = [h1, h1 >> 32, h2];
                 for (k, vk) in val.iter_mut().enumerate() {
                     let b = bits[k];
-                    let sum = (b & 0xFF) + ((b >> 8) & 0xFF) + ((b >> 16) & 0xFF) + ((b >> 24) & 0xFF);
+                    let sum =
+                        (b & 0xFF) + ((b >> 8) & 0xFF) + ((b >> 16) & 0xFF) + ((b >> 24) & 0xFF);
                     // Irwin–Hall(4) of U{0..255}: mean 510, std 147.8.
                     *vk += (sum as f32 - 510.0) * (ctx.noise_std / 147.80)
                 }
@@ -1185,7 +1337,10 @@ impl SynthCamera {
         }
         let gx = f64::from(ray.g[0]);
         let gy = f64::from(ray.g[1]);
-        let p = [ctx.x + ctx.c * gx - ctx.s * gy, ctx.y + ctx.s * gx + ctx.c * gy];
+        let p = [
+            ctx.x + ctx.c * gx - ctx.s * gy,
+            ctx.y + ctx.s * gx + ctx.c * gy,
+        ];
         match &self.world {
             World::Texture(t) => {
                 if ray.kind == KIND_FAR {
@@ -1203,9 +1358,17 @@ impl SynthCamera {
                     let mut n = 0.0f32;
                     for k in 0..2 {
                         let att = (NOISE_CELLS_M[k] as f32 / ray.fp.max(1e-6)).min(1.0);
-                        n += NOISE_WEIGHTS[k]
-                            * att
-                            * value_noise(ctx.seed.wrapping_add(k as u64), p[0], p[1], 1.0 / NOISE_CELLS_M[k]);
+                        if att > 0.02 {
+                            n += NOISE_WEIGHTS[k]
+                                * att
+                                * value_noise(
+                                    &pw.lattice,
+                                    p[0],
+                                    p[1],
+                                    1.0 / NOISE_CELLS_M[k],
+                                    k * 101,
+                                );
+                        }
                     }
                     base += pw.noise_amp * n;
                 }
@@ -1278,7 +1441,10 @@ impl RoadStyle {
         Self {
             lane_width: 0.8,
             marking_width: 0.05,
-            edge: LineStyle { color: MarkingColor::White, dashed: None },
+            edge: LineStyle {
+                color: MarkingColor::White,
+                dashed: None,
+            },
             center: None,
             asphalt_gray: 80,
             noise_amplitude: 12,
@@ -1291,7 +1457,10 @@ impl RoadStyle {
         Self {
             lane_width: 1.0,
             marking_width: 0.113,
-            edge: LineStyle { color: MarkingColor::White, dashed: None },
+            edge: LineStyle {
+                color: MarkingColor::White,
+                dashed: None,
+            },
             center: None,
             asphalt_gray: 0,
             noise_amplitude: 0,
@@ -1316,8 +1485,13 @@ impl RoadStyle {
             )));
         }
         for ls in std::iter::once(&self.edge).chain(self.center.iter()) {
-            Marking { polyline: vec![[0.0, 0.0], [1.0, 0.0]], width: 1.0, dashed: ls.dashed, color: ls.color }
-                .validate()?;
+            Marking {
+                polyline: vec![[0.0, 0.0], [1.0, 0.0]],
+                width: 1.0,
+                dashed: ls.dashed,
+                color: ls.color,
+            }
+            .validate()?;
         }
         Ok(())
     }
@@ -1375,7 +1549,13 @@ impl Road {
                 }
             })
             .collect();
-        Ok(Self { center, curvature, left, right, style: *style })
+        Ok(Self {
+            center,
+            curvature,
+            left,
+            right,
+            style: *style,
+        })
     }
 
     /// The centre polyline (world metres).
@@ -1479,7 +1659,11 @@ impl Road {
 /// A straight road along the world x axis, centre line `y = 0` from `x_from`
 /// to `x_to` (metres, `x_from < x_to`).
 pub fn straight_road(x_from: f64, x_to: f64, style: &RoadStyle) -> Result<Road, LaneError> {
-    if !(x_from.is_finite() && x_to.is_finite() && x_from < x_to && x_to - x_from <= 2.0 * MAX_COORD_M) {
+    if !(x_from.is_finite()
+        && x_to.is_finite()
+        && x_from < x_to
+        && x_to - x_from <= 2.0 * MAX_COORD_M)
+    {
         return Err(LaneError::InvalidConfig(format!(
             "straight_road: need finite x_from < x_to, got {x_from}, {x_to}"
         )));
@@ -1494,9 +1678,16 @@ pub fn straight_road(x_from: f64, x_to: f64, style: &RoadStyle) -> Result<Road, 
 /// is 2π|radius|). The lines are exact offset arcs (radius ∓ lane_width/2)
 /// sampled with a chord error under 0.1 mm; the curvature is exactly
 /// `1/radius`.
-pub fn curved_road(radius: f64, s_from: f64, s_to: f64, style: &RoadStyle) -> Result<Road, LaneError> {
+pub fn curved_road(
+    radius: f64,
+    s_from: f64,
+    s_to: f64,
+    style: &RoadStyle,
+) -> Result<Road, LaneError> {
     style.validate()?;
-    if !(radius.is_finite() && radius.abs() > style.lane_width / 2.0 + style.marking_width && radius.abs() <= 1e5)
+    if !(radius.is_finite()
+        && radius.abs() > style.lane_width / 2.0 + style.marking_width
+        && radius.abs() <= 1e5)
     {
         return Err(LaneError::InvalidConfig(format!(
             "curved_road: |radius| must exceed lane_width/2 + marking_width and be <= 1e5 m, got {radius}"
@@ -1507,7 +1698,9 @@ pub fn curved_road(radius: f64, s_from: f64, s_to: f64, style: &RoadStyle) -> Re
             "curved_road: need finite s_from < s_to (span <= 1e5 m), got {s_from}, {s_to}"
         )));
     }
-    let step = (8.0 * (radius.abs() - style.lane_width / 2.0) * 1e-4).sqrt().clamp(0.005, 1.0);
+    let step = (8.0 * (radius.abs() - style.lane_width / 2.0) * 1e-4)
+        .sqrt()
+        .clamp(0.005, 1.0);
     let n = (((s_to - s_from) / step).ceil() as usize).max(1);
     let hw = style.lane_width / 2.0;
     let mut center = Vec::with_capacity(n + 1);
@@ -1523,11 +1716,20 @@ pub fn curved_road(radius: f64, s_from: f64, s_to: f64, style: &RoadStyle) -> Re
         right.push([c[0] - hw * nrm[0], c[1] - hw * nrm[1]]);
     }
     let curvature = vec![1.0 / radius; center.len()];
-    Ok(Road { center, curvature, left, right, style: *style })
+    Ok(Road {
+        center,
+        curvature,
+        left,
+        right,
+        style: *style,
+    })
 }
 
 /// Markings of a lane along a centre polyline (see [`Road::from_path`]).
-pub fn lane_markings_for_path(path: &[[f64; 2]], style: &RoadStyle) -> Result<Vec<Marking>, LaneError> {
+pub fn lane_markings_for_path(
+    path: &[[f64; 2]],
+    style: &RoadStyle,
+) -> Result<Vec<Marking>, LaneError> {
     Ok(Road::from_path(path, style)?.markings())
 }
 
@@ -1544,7 +1746,9 @@ pub fn lane_world(path: &[[f64; 2]], style: &RoadStyle) -> Result<Ground, LaneEr
 /// non-finite input, or a turn sharper than 150° at a vertex.
 pub fn offset_polyline(path: &[[f64; 2]], offset: f64) -> Result<Vec<[f64; 2]>, LaneError> {
     if !offset.is_finite() {
-        return Err(LaneError::InvalidConfig("offset_polyline: offset must be finite".into()));
+        return Err(LaneError::InvalidConfig(
+            "offset_polyline: offset must be finite".into(),
+        ));
     }
     let p = clean_path(path)?;
     let n = p.len();
@@ -1589,7 +1793,9 @@ fn clean_path(path: &[[f64; 2]]) -> Result<Vec<[f64; 2]>, LaneError> {
         }
     }
     if out.len() < 2 {
-        return Err(LaneError::InvalidConfig("path needs at least 2 distinct points".into()));
+        return Err(LaneError::InvalidConfig(
+            "path needs at least 2 distinct points".into(),
+        ));
     }
     Ok(out)
 }
