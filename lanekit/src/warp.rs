@@ -25,9 +25,44 @@
 
 use crate::camera::CameraModel;
 use crate::geometry::{rotation_matrix_2d, BirdsEyeGrid, CameraMount};
-use crate::LaneError;
+use crate::{ChannelOrder, LaneError};
 use image::{GrayImage, RgbImage};
 use nalgebra::{Matrix3, Vector3};
+
+/// The seed's frame rotation, degrees counter-clockwise (set
+/// [`GeometryChain::rotate_deg`] to it to reproduce the seed; the default chain
+/// does not rotate).
+pub const SEED_ROTATE_DEG: f64 = 10.0;
+
+/// Decodes an image file (PNG or JPEG) into 8-bit 3-channel pixels in the
+/// requested channel order: [`ChannelOrder::Bgr`] gives what `cv2.imread`
+/// returns (up to JPEG decoder differences of a few levels: the `image`
+/// crate's decoder is not libjpeg), [`ChannelOrder::Rgb`] what
+/// `image::open(path)?.to_rgb8()` gives. [`LaneError::Io`] when the file
+/// cannot be read or decoded, [`LaneError::BadImage`] for an empty image.
+pub fn read_image(
+    path: impl AsRef<std::path::Path>,
+    order: ChannelOrder,
+) -> Result<RgbImage, LaneError> {
+    let p = path.as_ref();
+    let mut img = image::open(p)
+        .map_err(|e| LaneError::Io(format!("reading {}: {e}", p.display())))?
+        .to_rgb8();
+    if img.width() == 0 || img.height() == 0 {
+        return Err(LaneError::BadImage(format!("{} is empty", p.display())));
+    }
+    if order == ChannelOrder::Bgr {
+        swap_red_blue_mut(&mut img);
+    }
+    Ok(img)
+}
+
+/// Swaps channels 0 and 2 in place (RGB ↔ BGR).
+pub fn swap_red_blue_mut(img: &mut RgbImage) {
+    for p in img.pixels_mut() {
+        p.0.swap(0, 2);
+    }
+}
 
 /// Fixed-point precision of the bilinear weights: weights sum to `2^15`.
 pub const WEIGHT_BITS: u32 = 15;
@@ -484,6 +519,16 @@ pub fn warp_perspective_gray(
     warp_table(img.width(), img.height(), h, width, height)?.remap_gray(img)
 }
 
+/// The vehicle → optical point map of a mount with `R`, `t` computed once.
+fn vehicle_to_camera(mount: &CameraMount) -> impl Fn([f64; 3]) -> [f64; 3] {
+    let (r, t) = mount.camera_to_vehicle();
+    let rt = r.transpose();
+    move |p| {
+        let q = rt * (Vector3::new(p[0], p[1], p[2]) - t);
+        [q.x, q.y, q.z]
+    }
+}
+
 fn mount_table(
     sw: u32,
     sh: u32,
@@ -502,9 +547,10 @@ fn mount_table(
             k.width, k.height
         )));
     }
+    let to_cam = vehicle_to_camera(mount);
     let t = RemapTable::from_fn(grid.width(), grid.height(), sw, sh, |u, v| {
         let g = grid.pixel_to_ground(u, v);
-        cam.project_checked(mount.vehicle_to_camera_point([g[0], g[1], 0.0]))
+        cam.project_checked(to_cam([g[0], g[1], 0.0]))
     })?;
     if t.valid_pixels() == 0 {
         return Err(LaneError::Geometry(
@@ -719,6 +765,10 @@ impl GeometryChain {
         let und = self.undistort.as_ref();
         let (out_w, out_h) = self.birds_eye.size();
         let be = &self.birds_eye;
+        let to_cam = match be {
+            BirdsEye::Mount { mount, .. } => vehicle_to_camera(mount),
+            BirdsEye::Homography { .. } => vehicle_to_camera(&CameraMount::default()),
+        };
         let table = RemapTable::from_fn(out_w, out_h, input_w, input_h, |u, v| {
             // Bird's-eye → pixel of the image entering the bird's-eye stage.
             let p3 = match (be, hi) {
@@ -729,16 +779,9 @@ impl GeometryChain {
                     }
                     [p.x / p.z, p.y / p.z]
                 }
-                (
-                    BirdsEye::Mount {
-                        camera,
-                        mount,
-                        grid,
-                    },
-                    _,
-                ) => {
+                (BirdsEye::Mount { camera, grid, .. }, _) => {
                     let g = grid.pixel_to_ground(u, v);
-                    let pc = mount.vehicle_to_camera_point([g[0], g[1], 0.0]);
+                    let pc = to_cam([g[0], g[1], 0.0]);
                     if und.is_some() {
                         camera.project_ideal(pc)?
                     } else {

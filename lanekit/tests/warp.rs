@@ -264,7 +264,7 @@ fn remap_identity_and_shifts_are_exact() {
         for c in 0..3 {
             let a = u32::from(img.get_pixel(u, v)[c]);
             let b = u32::from(img.get_pixel(u + 1, v)[c]);
-            assert_eq!(u32::from(p[c]), (a + b + 1) / 2);
+            assert_eq!(u32::from(p[c]), (a + b).div_ceil(2));
         }
     }
     // A quarter of a pixel past the last column blends with the black border.
@@ -589,4 +589,24 @@ fn bad_input_is_an_error_not_a_panic() {
         Err(LaneError::InvalidConfig(_))
     ));
     assert!(udacity_homography_chain().apply_stages(&empty).is_err());
+}
+
+#[test]
+fn read_image_channel_orders() {
+    let fx = fixture();
+    let meta = &fx["images"]["adv_in"];
+    let path = data(meta["file"].as_str().unwrap());
+    let bgr = lanekit::warp::read_image(&path, lanekit::ChannelOrder::Bgr).unwrap();
+    let rgb = lanekit::warp::read_image(&path, lanekit::ChannelOrder::Rgb).unwrap();
+    for s in meta["samples_uv_bgr"].as_array().unwrap() {
+        let (u, v) = (s[0].as_u64().unwrap() as u32, s[1].as_u64().unwrap() as u32);
+        let cv: Vec<u8> = serde_json::from_value(s[2].clone()).unwrap();
+        // BGR order equals cv2.imread's triple exactly (PNG is lossless).
+        assert_eq!(bgr.get_pixel(u, v).0.to_vec(), cv);
+        assert_eq!(rgb.get_pixel(u, v).0, [cv[2], cv[1], cv[0]]);
+    }
+    assert!(matches!(
+        lanekit::warp::read_image(data("no_such_file.png"), lanekit::ChannelOrder::Bgr),
+        Err(LaneError::Io(_))
+    ));
 }
