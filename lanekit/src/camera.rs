@@ -11,6 +11,19 @@
 //! y_d = y (1 + k1 r² + k2 r⁴ + k3 r⁶) + p1 (r² + 2 y²) + 2 p2 x y
 //! u   = fx x_d + skew y_d + cx,   v = fy y_d + cy
 //! ```
+//!
+//! ```
+//! use lanekit::camera::{CameraModel, Distortion};
+//!
+//! let mut cam = CameraModel::pinhole(640, 480, 400.0, 400.0, 319.5, 239.5)?;
+//! cam.distortion = Distortion { k1: -0.2, k2: 0.05, ..Distortion::default() };
+//! let px = cam.project([0.5, 0.2, 2.0]).unwrap();
+//! let ray = cam.unproject(px)?; // unit ray, iterative inverse of the distortion
+//! assert!((ray[0] / ray[2] - 0.25).abs() < 1e-9 && (ray[1] / ray[2] - 0.1).abs() < 1e-9);
+//! let yaml = cam.to_camera_info_yaml("front");
+//! assert_eq!(CameraModel::from_camera_info_yaml(&yaml)?, cam);
+//! # Ok::<(), lanekit::LaneError>(())
+//! ```
 
 use crate::LaneError;
 use std::fmt::Write as _;

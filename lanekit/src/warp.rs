@@ -22,6 +22,29 @@
 //! Borders: resize replicates the edge (as `cv2.resize`); every other stage
 //! uses a constant 0 border (`cv2.BORDER_CONSTANT`): a sample partly outside
 //! the source blends with 0, a sample entirely outside is 0.
+//!
+//! ```
+//! use lanekit::camera::CameraModel;
+//! use lanekit::geometry::{BirdsEyeGrid, CameraMount};
+//! use lanekit::warp::{BirdsEye, GeometryChain};
+//!
+//! // 1280x720 frames, resized to 640x480, metric bird's-eye of a 1:10 car camera.
+//! let camera = CameraModel::pinhole(640, 480, 380.0, 380.0, 319.5, 239.5)?;
+//! let chain = GeometryChain {
+//!     resize: Some((640, 480)),
+//!     rotate_deg: 0.0,
+//!     undistort: None,
+//!     birds_eye: BirdsEye::Mount { camera, mount: CameraMount::default(), grid: BirdsEyeGrid::default() },
+//! };
+//! let table = chain.build_table(1280, 720)?; // once per configuration
+//! let frame = image::RgbImage::new(1280, 720);
+//! let mut bev = image::RgbImage::new(table.width(), table.height());
+//! table.remap_into(&frame, &mut bev)?; // per frame: one gather, no allocation
+//! assert_eq!(bev.dimensions(), (120, 200)); // 1.2 m x 2 m at 100 px/m
+//! // A frame of the wrong size is refused.
+//! assert!(table.remap_into(&image::RgbImage::new(640, 480), &mut bev).is_err());
+//! # Ok::<(), lanekit::LaneError>(())
+//! ```
 
 use crate::camera::CameraModel;
 use crate::geometry::{rotation_matrix_2d, BirdsEyeGrid, CameraMount};
