@@ -1,7 +1,7 @@
 //! Gaussian blur, binary threshold and morphology on 8-bit grey images, with
 //! OpenCV semantics.
 //!
-//! - [`gaussian_kernel`] is `cv2.getGaussianKernel` (the fixed 3/5/7 tables
+//! - [`gaussian_kernel`] is `cv2.getGaussianKernel` (the fixed 3/5/7/9 tables
 //!   for `sigma <= 0`, otherwise `exp(-x^2 / (2 sigma^2))` normalised, with
 //!   `sigma = 0.3 ((k - 1) / 2 - 1) + 0.8` when `sigma <= 0`).
 //! - [`gaussian_blur`] is `cv2.GaussianBlur` on `CV_8U` with the same `ksize`
@@ -65,7 +65,7 @@ impl FilterScratch {
 }
 
 fn check_ksize(what: &str, ksize: usize) -> Result<(), LaneError> {
-    if ksize == 0 || ksize % 2 == 0 {
+    if ksize % 2 != 1 {
         return Err(LaneError::InvalidConfig(format!(
             "{what}: kernel size must be odd and >= 1, got {ksize}"
         )));
@@ -106,6 +106,17 @@ fn small_table(ksize: usize) -> Option<&'static [f64]> {
         5 => Some(&[0.0625, 0.25, 0.375, 0.25, 0.0625]),
         7 => Some(&[
             0.03125, 0.109375, 0.21875, 0.28125, 0.21875, 0.109375, 0.03125,
+        ]),
+        9 => Some(&[
+            4.0 / 256.0,
+            13.0 / 256.0,
+            30.0 / 256.0,
+            51.0 / 256.0,
+            60.0 / 256.0,
+            51.0 / 256.0,
+            30.0 / 256.0,
+            13.0 / 256.0,
+            4.0 / 256.0,
         ]),
         _ => None,
     }
@@ -152,8 +163,8 @@ fn gaussian_norm(ksize: usize, sigma: f64) -> (f64, f64) {
 
 /// The 1-D Gaussian kernel of `ksize` taps, `cv2.getGaussianKernel(ksize,
 /// sigma)`: sums to 1, symmetric. `sigma <= 0` uses OpenCV's default
-/// `0.3 ((ksize - 1) / 2 - 1) + 0.8` (in pixels) and, for `ksize` 1, 3, 5, 7,
-/// OpenCV's fixed tables (`ksize 5 = [1, 4, 6, 4, 1] / 16`).
+/// `0.3 ((ksize - 1) / 2 - 1) + 0.8` (in pixels) and, for `ksize` 1, 3, 5, 7, 9,
+/// OpenCV's fixed tables (9: `[4, 13, 30, 51, 60, 51, 30, 13, 4] / 256`) (`ksize 5 = [1, 4, 6, 4, 1] / 16`).
 ///
 /// Errors: even or zero `ksize`, non-finite `sigma` → [`LaneError::InvalidConfig`].
 pub fn gaussian_kernel(ksize: usize, sigma: f64) -> Result<Vec<f64>, LaneError> {
