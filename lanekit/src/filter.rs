@@ -656,10 +656,18 @@ impl ThresholdConfig {
         }
     }
 
-    /// Real daylight highway photos (Udacity `CarND-Advanced-Lane-Lines` /
-    /// `CarND-LaneLines-P1` test images): HLS `S > 120` (yellow paint; grey
-    /// asphalt has low HLS saturation) OR HLS `L > 200` (white paint),
-    /// 5x5 Gaussian, 3x3 opening. HSV `S > 30` would mark most of the road.
+    /// Real daylight highway photos at full resolution (Udacity
+    /// `CarND-Advanced-Lane-Lines` 1280x720 / `CarND-LaneLines-P1` 960x540
+    /// test images): HLS `S > 120` (yellow paint; grey asphalt has low HLS
+    /// saturation) OR HLS `L > 200` (white paint), 5x5 Gaussian, 3x3 opening.
+    ///
+    /// Measured with OpenCV on the 14 committed test photos, lower 38 % of
+    /// the frame: HSV `S > 30` (the seed) marks 25-85 % of it, HSV `V > 30`
+    /// 90-100 %, this preset 1.0-8.4 %. Known limits: light concrete
+    /// (`test1`, `test4`, `test5`) floods the mask if `L` goes below about
+    /// 190 (14.5 % of `test1` at 180), and at `L > 200` thin or distant white
+    /// dashes are only partly marked; a gradient (Sobel) test would be the
+    /// next step and is not part of this module.
     pub fn udacity_daylight() -> Self {
         Self {
             channel: ColorChannel::HlsS,

@@ -390,3 +390,34 @@ fn threshold_config_is_the_composition() {
         assert_eq!(out2, out);
     }
 }
+
+/// Why the presets differ: on real daylight highway photos the seed's
+/// `HSV S > 30` marks a large part of the asphalt, while
+/// `udacity_daylight` (HLS `S > 120` or `L > 200`) keeps a few percent (the
+/// markings and some bright clutter).
+#[test]
+fn udacity_daylight_preset_is_selective_on_real_photos() {
+    for p in meta()["photos"].as_array().unwrap() {
+        let name = p["name"].as_str().unwrap();
+        let rgb = image::open(data(&format!("opencv_color_filter_{name}_input.png")))
+            .unwrap()
+            .to_rgb8();
+        let frac = |cfg: ThresholdConfig| {
+            let mut out = GrayImage::new(rgb.width(), rgb.height());
+            cfg.apply_into(&rgb, ChannelOrder::Rgb, &mut FilterScratch::new(), &mut out)
+                .unwrap();
+            out.iter().filter(|&&v| v == 255).count() as f64 / out.len() as f64
+        };
+        let seed = frac(ThresholdConfig::seed());
+        let day = frac(ThresholdConfig::udacity_daylight());
+        println!("{name}: seed {seed:.3}, udacity_daylight {day:.3}");
+        assert!(seed > 0.2, "{name}: seed marks {seed}");
+        // The fixtures are 1/3-1/4 scale crops, where the 3x3 opening (meant
+        // for full-resolution frames) already thins the markings: only a
+        // loose lower bound that rules out an empty mask.
+        assert!(
+            day < 0.1 && day > 0.001,
+            "{name}: udacity_daylight marks {day}"
+        );
+    }
+}
