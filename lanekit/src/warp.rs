@@ -246,15 +246,9 @@ impl RemapTable {
         let row = self.out_w as usize;
         let body = |(o_row, t_row): (&mut [u8], &[Tap])| {
             for (o, t) in o_row.chunks_exact_mut(3).zip(t_row) {
-                let i = t.idx as usize * 3;
-                let w = t.w.map(u32::from);
-                let (a, b) = (&s[i..i + 6], &s[i + stride..i + stride + 6]);
-                for c in 0..3 {
-                    let acc = w[0] * u32::from(a[c])
-                        + w[1] * u32::from(a[c + 3])
-                        + w[2] * u32::from(b[c])
-                        + w[3] * u32::from(b[c + 3]);
-                    o[c] = ((acc + ROUND) >> WEIGHT_BITS) as u8;
+                let p = gather3(s, stride, t);
+                if let [o0, o1, o2] = o {
+                    (*o0, *o1, *o2) = (p[0], p[1], p[2]);
                 }
             }
         };
@@ -307,17 +301,7 @@ impl RemapTable {
         let stride = self.src_w as usize * 3;
         let o: &mut [u8] = out;
         for (o, t) in o.iter_mut().zip(&self.taps) {
-            let i = t.idx as usize * 3;
-            let w = t.w.map(u32::from);
-            let (a, b) = (&s[i..i + 6], &s[i + stride..i + stride + 6]);
-            let mut p = [0u8; 3];
-            for (c, pc) in p.iter_mut().enumerate() {
-                let acc = w[0] * u32::from(a[c])
-                    + w[1] * u32::from(a[c + 3])
-                    + w[2] * u32::from(b[c])
-                    + w[3] * u32::from(b[c + 3]);
-                *pc = ((acc + ROUND) >> WEIGHT_BITS) as u8;
-            }
+            let p = gather3(s, stride, t);
             *o = f(p);
         }
         Ok(())
@@ -336,6 +320,25 @@ impl RemapTable {
         self.remap_gray_into(src, &mut out)?;
         Ok(out)
     }
+}
+
+/// The bilinear gather of one 3-channel output pixel (`stride` = source row, bytes).
+#[inline(always)]
+fn gather3(s: &[u8], stride: usize, t: &Tap) -> [u8; 3] {
+    let i = t.idx as usize * 3;
+    let (Some(a), Some(b)) = (s.get(i..i + 6), s.get(i + stride..i + stride + 6)) else {
+        return [0; 3]; // unreachable for a table checked against the source size
+    };
+    let w = t.w.map(u32::from);
+    let mut p = [0u8; 3];
+    for (c, pc) in p.iter_mut().enumerate() {
+        let acc = w[0] * u32::from(a[c])
+            + w[1] * u32::from(a[c + 3])
+            + w[2] * u32::from(b[c])
+            + w[3] * u32::from(b[c + 3]);
+        *pc = ((acc + ROUND) >> WEIGHT_BITS) as u8;
+    }
+    p
 }
 
 /// Fixed-point weights from the 1-D weights: each product rounded to 2^-15,
