@@ -39,7 +39,7 @@ fn project_unproject_round_trip() {
     ] {
         let px = cam.project([x, y, z]).unwrap();
         let ray = cam.unproject(px).unwrap();
-        let n = (x * x + y * y + z * z as f64).sqrt();
+        let n = (x * x + y * y + z * z).sqrt();
         for (a, b) in ray.iter().zip([x / n, y / n, z / n]) {
             assert!(
                 (a - b).abs() < 1e-10,
