@@ -198,14 +198,36 @@ fn hls_h(r: i32, g: i32, b: i32) -> u8 {
     sat_u8_f32(hls_f32(r, g, b).0 * 0.5)
 }
 
+/// HLS `L` and `S` depend only on `(max, min)` of the pixel: a 256 x 256
+/// table of `[L, S]` (index `max * 256 + min`) filled once, on first use, with
+/// the same `f32` computation as [`hls_f32`] (so it is exactly as accurate).
+fn hls_ls_table() -> &'static [[u8; 2]] {
+    static TABLE: std::sync::OnceLock<Vec<[u8; 2]>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut t = vec![[0u8; 2]; 256 * 256];
+        for vmax in 0..256i32 {
+            for vmin in 0..=vmax {
+                let (_, l, s) = hls_f32(vmax, vmin, vmin);
+                t[(vmax * 256 + vmin) as usize] = [sat_u8_f32(l * 255.0), sat_u8_f32(s * 255.0)];
+            }
+        }
+        t
+    })
+}
+
+#[inline(always)]
+fn ls_index(r: i32, g: i32, b: i32) -> usize {
+    (r.max(g).max(b) * 256 + r.min(g).min(b)) as usize
+}
+
 #[inline(always)]
 fn hls_l(r: i32, g: i32, b: i32) -> u8 {
-    sat_u8_f32(hls_f32(r, g, b).1 * 255.0)
+    hls_ls_table()[ls_index(r, g, b)][0]
 }
 
 #[inline(always)]
 fn hls_s(r: i32, g: i32, b: i32) -> u8 {
-    sat_u8_f32(hls_f32(r, g, b).2 * 255.0)
+    hls_ls_table()[ls_index(r, g, b)][1]
 }
 
 /// Grey level, OpenCV 5 `COLOR_BGR2GRAY` 8-bit fixed point (15 bits).
@@ -280,8 +302,14 @@ pub fn channel_into(
         ColorChannel::HsvS => map_gray(img, order, out, hsv_s),
         ColorChannel::HsvV => map_gray(img, order, out, |r, g, b| r.max(g).max(b) as u8),
         ColorChannel::HlsH => map_gray(img, order, out, hls_h),
-        ColorChannel::HlsL => map_gray(img, order, out, hls_l),
-        ColorChannel::HlsS => map_gray(img, order, out, hls_s),
+        ColorChannel::HlsL => {
+            let t = hls_ls_table();
+            map_gray(img, order, out, |r, g, b| t[ls_index(r, g, b)][0])
+        }
+        ColorChannel::HlsS => {
+            let t = hls_ls_table();
+            map_gray(img, order, out, |r, g, b| t[ls_index(r, g, b)][1])
+        }
         ColorChannel::Gray => map_gray(img, order, out, gray),
         ColorChannel::Red => map_gray(img, order, out, |r, _, _| r as u8),
         ColorChannel::Green => map_gray(img, order, out, |_, g, _| g as u8),

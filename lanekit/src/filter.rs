@@ -19,8 +19,8 @@
 //!   `k x k` rectangle of ones, anchor at the centre and OpenCV's default
 //!   border (pixels outside the image are ignored: `+inf` for erosion, `-inf`
 //!   for dilation). A rectangle is separable, so each is a 1-D running
-//!   min / max along rows (van Herk / Gil-Werman for large `k`, a vectorised
-//!   direct min for small `k`) followed by one along columns.
+//!   min / max along rows (van Herk / Gil-Werman for `k > 15`, a
+//!   vectorised direct min for `k <= 15`) followed by one along columns.
 //!
 //! Kernel sizes are odd and at least 1 (`1` is the identity); anything else
 //! is [`LaneError::InvalidConfig`]. The `_into` variants allocate nothing
@@ -43,7 +43,9 @@ pub struct FilterScratch {
     kernel: Vec<u32>,
     kernel_key: Option<(usize, u64)>,
     /// One row of the vertical pass, padded by `ksize / 2` on both sides.
-    row: Vec<u32>,
+    row: Vec<u16>,
+    /// Horizontal-pass accumulator, one row.
+    acc: Vec<u32>,
     /// Padded line for the 1-D running min / max.
     line: Vec<u8>,
     /// van Herk / Gil-Werman prefix and suffix buffers.
@@ -267,9 +269,12 @@ pub fn gaussian_blur_into(
     let row = &mut scratch.row;
     row.clear();
     row.resize(w + 2 * r, 0);
-    // Left/right border source columns, computed once per call.
+    let acc = &mut scratch.acc;
+    acc.clear();
+    acc.resize(w, 0);
     for y in 0..h {
-        // Vertical pass into row[r..r + w] (exact, <= 255 * 256).
+        // Vertical pass into row[r..r + w] in u16: exact, the taps sum to 256
+        // so every partial sum is <= 255 * 256 = 65280.
         {
             let mid = &mut row[r..r + w];
             mid.iter_mut().for_each(|v| *v = 0);
@@ -277,10 +282,11 @@ pub fn gaussian_blur_into(
                 if kj == 0 {
                     continue;
                 }
+                let kj = kj as u16;
                 let sy = reflect101(y as isize + j as isize - r as isize, h);
                 let srow = &src[sy * w..sy * w + w];
                 for (m, &s) in mid.iter_mut().zip(srow) {
-                    *m += kj * s as u32;
+                    *m += kj * s as u16;
                 }
             }
         }
@@ -291,12 +297,19 @@ pub fn gaussian_blur_into(
             let right = reflect101((w + i) as isize, w);
             row[r + w + i] = row[r + right];
         }
-        // Horizontal pass and the single rounding.
+        // Horizontal pass (tap-major so it vectorises) and the single rounding.
+        acc.iter_mut().for_each(|a| *a = 1 << 15);
+        for (i, &ki) in k.iter().enumerate() {
+            if ki == 0 {
+                continue;
+            }
+            for (a, &t) in acc.iter_mut().zip(&row[i..i + w]) {
+                *a += ki * t as u32;
+            }
+        }
         let drow = &mut dst[y * w..y * w + w];
-        for (x, d) in drow.iter_mut().enumerate() {
-            let win = &row[x..x + ksize];
-            let s: u32 = win.iter().zip(k.iter()).map(|(a, b)| a * b).sum();
-            *d = ((s + (1 << 15)) >> 16).min(255) as u8;
+        for (d, &a) in drow.iter_mut().zip(acc.iter()) {
+            *d = (a >> 16).min(255) as u8;
         }
     }
     Ok(())
@@ -353,7 +366,7 @@ fn line_minmax(
     line.resize(len, ident);
     line[a..a + n].copy_from_slice(src);
     let op = |x: u8, y: u8| if is_min { x.min(y) } else { x.max(y) };
-    if k <= 9 {
+    if k <= 15 {
         dst.copy_from_slice(&line[0..n]);
         for i in 1..k {
             let shifted = &line[i..i + n];
@@ -369,27 +382,27 @@ fn line_minmax(
         }
         return;
     }
-    // van Herk / Gil-Werman: block prefix g and block suffix h, 3 ops per sample.
+    // van Herk / Gil-Werman: running min / max forward within blocks of k
+    // (g) and backward within the same blocks (h); then each window is
+    // op(h[x], g[x + k - 1]): 3 ops per sample whatever k.
     g.clear();
     g.resize(len, ident);
     h.clear();
     h.resize(len, ident);
-    for i in 0..len {
-        g[i] = if i % k == 0 {
-            line[i]
-        } else {
-            op(g[i - 1], line[i])
-        };
+    for ((gb, hb), lb) in g.chunks_mut(k).zip(h.chunks_mut(k)).zip(line.chunks(k)) {
+        let mut acc = ident;
+        for (gv, &v) in gb.iter_mut().zip(lb) {
+            acc = op(acc, v);
+            *gv = acc;
+        }
+        let mut acc = ident;
+        for (hv, &v) in hb.iter_mut().zip(lb).rev() {
+            acc = op(acc, v);
+            *hv = acc;
+        }
     }
-    for i in (0..len).rev() {
-        h[i] = if i % k == k - 1 || i == len - 1 {
-            line[i]
-        } else {
-            op(h[i + 1], line[i])
-        };
-    }
-    for (x, d) in dst.iter_mut().enumerate() {
-        *d = op(h[x], g[x + k - 1]);
+    for ((d, &hv), &gv) in dst.iter_mut().zip(h.iter()).zip(&g[k - 1..]) {
+        *d = op(hv, gv);
     }
 }
 
