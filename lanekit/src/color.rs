@@ -240,6 +240,15 @@ fn gray(r: i32, g: i32, b: i32) -> u8 {
 ///
 /// Same values as the image functions ([`to_hsv`], [`to_hls`], [`to_gray`])
 /// but only the requested channel is computed. Never panics.
+///
+/// ```
+/// use lanekit::color::{channel_pixel, ColorChannel};
+/// use lanekit::ChannelOrder;
+/// // Pure green (BGR storage): hue 120 degrees = 60 in OpenCV's 8-bit scale.
+/// assert_eq!(channel_pixel([0, 255, 0], ChannelOrder::Bgr, ColorChannel::HsvH), 60);
+/// // 255 (200 - 100) / 200 = 127.5; OpenCV's 12-bit table rounds it to 127.
+/// assert_eq!(channel_pixel([100, 150, 200], ChannelOrder::Rgb, ColorChannel::HsvS), 127);
+/// ```
 #[inline]
 pub fn channel_pixel(p: [u8; 3], order: ChannelOrder, ch: ColorChannel) -> u8 {
     let (r, g, b) = rgb_of(p, order);

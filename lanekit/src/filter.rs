@@ -169,6 +169,13 @@ fn gaussian_norm(ksize: usize, sigma: f64) -> (f64, f64) {
 /// OpenCV's fixed tables (9: `[4, 13, 30, 51, 60, 51, 30, 13, 4] / 256`) (`ksize 5 = [1, 4, 6, 4, 1] / 16`).
 ///
 /// Errors: even or zero `ksize`, non-finite `sigma` → [`LaneError::InvalidConfig`].
+///
+/// ```
+/// use lanekit::filter::gaussian_kernel;
+/// let k = gaussian_kernel(5, 0.0).unwrap();
+/// assert_eq!(k, [1.0, 4.0, 6.0, 4.0, 1.0].map(|v| v / 16.0));
+/// assert!(gaussian_kernel(4, 0.0).is_err());
+/// ```
 pub fn gaussian_kernel(ksize: usize, sigma: f64) -> Result<Vec<f64>, LaneError> {
     check_ksize("gaussian_kernel", ksize)?;
     check_sigma(sigma)?;
@@ -317,6 +324,13 @@ pub fn gaussian_blur_into(
 
 /// Binary threshold, `cv2.threshold(img, thresh, 255, THRESH_BINARY)`:
 /// `p > thresh → 255`, else `0` (so `p == thresh → 0`).
+///
+/// ```
+/// use image::GrayImage;
+/// use lanekit::filter::threshold_binary;
+/// let img = GrayImage::from_raw(3, 1, vec![29, 30, 31]).unwrap();
+/// assert_eq!(threshold_binary(&img, 30).into_raw(), vec![0, 0, 255]);
+/// ```
 pub fn threshold_binary(img: &GrayImage, thresh: u8) -> GrayImage {
     let mut out = img.clone();
     threshold_binary_mut(&mut out, thresh);
