@@ -22,15 +22,19 @@
 //!   min / max along rows (van Herk / Gil-Werman for `k > 15`, a
 //!   vectorised direct min for `k <= 15`) followed by one along columns.
 //!
-//! Kernel sizes are odd and at least 1 (`1` is the identity); anything else
-//! is [`LaneError::InvalidConfig`]. The `_into` variants allocate nothing
-//! once their [`FilterScratch`] has grown to the image size (first call).
+//! Kernel sizes are odd, at least 1 (`1` is the identity) and at most
+//! [`MAX_KSIZE`]; anything else is [`LaneError::InvalidConfig`]. The `_into`
+//! variants allocate nothing once their [`FilterScratch`] has grown to the
+//! image size (first call).
 //! A 0x0 image gives a 0x0 output.
 
 use image::GrayImage;
 
 use crate::color::{channel_into, ColorChannel};
 use crate::{ChannelOrder, LaneError};
+
+/// Largest accepted kernel size (pixels) for the blur and the morphology.
+pub const MAX_KSIZE: usize = 4095;
 
 /// Number of fractional bits of OpenCV's 8-bit Gaussian kernel (`ufixedpoint16`).
 pub const GAUSSIAN_FRACTION_BITS: u32 = 8;
@@ -72,9 +76,9 @@ fn check_ksize(what: &str, ksize: usize) -> Result<(), LaneError> {
             "{what}: kernel size must be odd and >= 1, got {ksize}"
         )));
     }
-    if ksize > 1_000_001 {
+    if ksize > MAX_KSIZE {
         return Err(LaneError::InvalidConfig(format!(
-            "{what}: kernel size {ksize} is unreasonably large"
+            "{what}: kernel size {ksize} is larger than {MAX_KSIZE}"
         )));
     }
     Ok(())
@@ -127,14 +131,15 @@ fn small_table(ksize: usize) -> Option<&'static [f64]> {
 /// Tap `i` (`0..ksize`) of the Gaussian kernel, following OpenCV's
 /// `getGaussianKernelBitExact`: `t_i = exp(x^2 (-0.125 / sigma^2))` with
 /// `x = 2 i - (k - 1)`, centre tap `1`, every tap times `1 / sum`.
-/// `mul1` is `1 / sum`, computed by [`gaussian_norm`].
-fn gaussian_tap(ksize: usize, sigma: f64, i: usize) -> f64 {
+/// `norm = (scale2x, 1 / sum)` comes from [`gaussian_norm`] (computed once
+/// per kernel).
+fn gaussian_tap(ksize: usize, sigma: f64, norm: (f64, f64), i: usize) -> f64 {
     if sigma <= 0.0 {
         if let Some(t) = small_table(ksize) {
             return t[i];
         }
     }
-    let (scale2x, mul1) = gaussian_norm(ksize, sigma);
+    let (scale2x, mul1) = norm;
     let n2 = (ksize - 1) / 2;
     let j = if i > n2 { ksize - 1 - i } else { i };
     if j == n2 {
@@ -179,7 +184,10 @@ fn gaussian_norm(ksize: usize, sigma: f64) -> (f64, f64) {
 pub fn gaussian_kernel(ksize: usize, sigma: f64) -> Result<Vec<f64>, LaneError> {
     check_ksize("gaussian_kernel", ksize)?;
     check_sigma(sigma)?;
-    Ok((0..ksize).map(|i| gaussian_tap(ksize, sigma, i)).collect())
+    let norm = gaussian_norm(ksize, sigma);
+    Ok((0..ksize)
+        .map(|i| gaussian_tap(ksize, sigma, norm, i))
+        .collect())
 }
 
 /// Fills `out` with the 8-bit fixed-point kernel OpenCV uses for `CV_8U`
@@ -189,10 +197,11 @@ fn fill_fixed_kernel(ksize: usize, sigma: f64, out: &mut Vec<u32>) {
     out.resize(ksize, 0);
     let mult = (1u64 << GAUSSIAN_FRACTION_BITS) as f64;
     let n2 = ksize / 2;
+    let norm = gaussian_norm(ksize, sigma);
     let mut err = 0.0f64;
     let mut sum: i64 = 0;
     for i in 0..n2 {
-        let adj = gaussian_tap(ksize, sigma, i) * mult + err;
+        let adj = gaussian_tap(ksize, sigma, norm, i) * mult + err;
         let v0 = adj.round_ties_even();
         err = adj - v0;
         let v = v0.max(0.0) as u32;

@@ -308,6 +308,23 @@ fn bad_inputs_are_errors() {
         assert!(matches!(open(&img, k), Err(LaneError::InvalidConfig(_))));
         assert!(matches!(close(&img, k), Err(LaneError::InvalidConfig(_))));
     }
+    let huge = lanekit::filter::MAX_KSIZE + 2;
+    assert!(matches!(
+        gaussian_kernel(huge, 0.0),
+        Err(LaneError::InvalidConfig(_))
+    ));
+    assert!(matches!(open(&img, huge), Err(LaneError::InvalidConfig(_))));
+    // The largest accepted size works (kernel much larger than the image).
+    let big = lanekit::filter::MAX_KSIZE;
+    let k = gaussian_kernel(big, 0.0).unwrap();
+    assert!((k.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+    assert_eq!(
+        gaussian_kernel_fixed(big, 0.0).unwrap().iter().sum::<u32>(),
+        256
+    );
+    let flat = GrayImage::from_pixel(10, 8, image::Luma([200]));
+    assert_eq!(gaussian_blur(&flat, big, 0.0).unwrap(), flat);
+    assert_eq!(open(&img, big).unwrap().dimensions(), (10, 8));
     for s in [f64::NAN, f64::INFINITY] {
         assert!(matches!(
             gaussian_kernel(5, s),
