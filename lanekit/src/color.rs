@@ -105,27 +105,23 @@ fn hsv_s(r: i32, g: i32, b: i32) -> u8 {
     let v = r.max(g).max(b);
     let vmin = r.min(g).min(b);
     let diff = v - vmin;
-    ((diff * SDIV_TABLE[v as usize] + (1 << (HSV_SHIFT - 1))) >> HSV_SHIFT) as u8
+    // `v as u8 as usize` < 256: no bounds check on the 256-entry table.
+    ((diff * SDIV_TABLE[v as u8 as usize] + (1 << (HSV_SHIFT - 1))) >> HSV_SHIFT) as u8
 }
 
-/// HSV hue from `(r, g, b)` (OpenCV integer table, 180 range).
+/// HSV hue from `(r, g, b)` (OpenCV integer table, 180 range), branch-free
+/// with OpenCV's masks: `v == r` wins over `v == g`.
 #[inline(always)]
 fn hsv_h(r: i32, g: i32, b: i32) -> u8 {
     let v = r.max(g).max(b);
     let vmin = r.min(g).min(b);
     let diff = v - vmin;
-    let h = if v == r {
-        g - b
-    } else if v == g {
-        b - r + 2 * diff
-    } else {
-        r - g + 4 * diff
-    };
-    let mut h = (h * HDIV_TABLE180[diff as usize] + (1 << (HSV_SHIFT - 1))) >> HSV_SHIFT;
-    if h < 0 {
-        h += 180;
-    }
-    h.clamp(0, 255) as u8
+    let vr = -((v == r) as i32);
+    let vg = -((v == g) as i32);
+    let h = (vr & (g - b)) | (!vr & ((vg & (b - r + 2 * diff)) | (!vg & (r - g + 4 * diff))));
+    let h = (h * HDIV_TABLE180[diff as u8 as usize] + (1 << (HSV_SHIFT - 1))) >> HSV_SHIFT;
+    // h in -30..=150 here; negative hues wrap by 180 (OpenCV: h += h < 0 ? 180 : 0).
+    (h + (180 & (h >> 31))) as u8
 }
 
 /// `saturate_cast<uchar>(float)`: round half to even, clamp to `0..=255`.
