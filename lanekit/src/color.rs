@@ -337,29 +337,70 @@ pub fn channel(img: &RgbImage, order: ChannelOrder, ch: ColorChannel) -> GrayIma
 /// `COLOR_RGB2HSV`: `H` in `0..=179`, `S`, `V` in `0..=255`.
 pub fn to_hsv(img: &RgbImage, order: ChannelOrder) -> RgbImage {
     let mut out = RgbImage::new(img.width(), img.height());
-    let dst: &mut [u8] = &mut out;
+    // Sizes match by construction, so this cannot fail.
+    let _ = to_hsv_into(img, order, &mut out);
+    out
+}
+
+fn check_same_size3(what: &str, img: &RgbImage, out: &RgbImage) -> Result<(), LaneError> {
+    if img.dimensions() != out.dimensions() {
+        return Err(LaneError::BadImage(format!(
+            "{what}: output is {:?}, input is {:?}",
+            out.dimensions(),
+            img.dimensions()
+        )));
+    }
+    Ok(())
+}
+
+/// [`to_hsv`] into `out` (same size as `img`), allocating nothing.
+///
+/// Errors: `out` of another size → [`LaneError::BadImage`].
+pub fn to_hsv_into(
+    img: &RgbImage,
+    order: ChannelOrder,
+    out: &mut RgbImage,
+) -> Result<(), LaneError> {
+    check_same_size3("to_hsv_into", img, out)?;
+    let dst: &mut [u8] = out;
     for (d, p) in dst.chunks_exact_mut(3).zip(img.as_raw().chunks_exact(3)) {
         let (r, g, b) = rgb_of([p[0], p[1], p[2]], order);
         d[0] = hsv_h(r, g, b);
         d[1] = hsv_s(r, g, b);
         d[2] = r.max(g).max(b) as u8;
     }
-    out
+    Ok(())
 }
 
 /// Converts `img` (stored in `order`) to packed `H, L, S` (OpenCV's 8-bit
 /// `COLOR_BGR2HLS` / `COLOR_RGB2HLS`): `H` in `0..=180`, `L`, `S` in `0..=255`.
 pub fn to_hls(img: &RgbImage, order: ChannelOrder) -> RgbImage {
     let mut out = RgbImage::new(img.width(), img.height());
-    let dst: &mut [u8] = &mut out;
+    // Sizes match by construction, so this cannot fail.
+    let _ = to_hls_into(img, order, &mut out);
+    out
+}
+
+/// [`to_hls`] into `out` (same size as `img`), allocating nothing (after the
+/// one-time global `L`/`S` table).
+///
+/// Errors: `out` of another size → [`LaneError::BadImage`].
+pub fn to_hls_into(
+    img: &RgbImage,
+    order: ChannelOrder,
+    out: &mut RgbImage,
+) -> Result<(), LaneError> {
+    check_same_size3("to_hls_into", img, out)?;
+    let t = hls_ls_table();
+    let dst: &mut [u8] = out;
     for (d, p) in dst.chunks_exact_mut(3).zip(img.as_raw().chunks_exact(3)) {
         let (r, g, b) = rgb_of([p[0], p[1], p[2]], order);
-        let (h, l, s) = hls_f32(r, g, b);
-        d[0] = sat_u8_f32(h * 0.5);
-        d[1] = sat_u8_f32(l * 255.0);
-        d[2] = sat_u8_f32(s * 255.0);
+        let ls = t[ls_index(r, g, b)];
+        d[0] = hls_h(r, g, b);
+        d[1] = ls[0];
+        d[2] = ls[1];
     }
-    out
+    Ok(())
 }
 
 /// Converts `img` (stored in `order`) to grey, bit-exact with OpenCV's 8-bit

@@ -7,7 +7,8 @@
 
 use image::{GrayImage, RgbImage};
 use lanekit::color::{
-    channel, channel_into, channel_pixel, split, to_gray, to_hls, to_hsv, ColorChannel,
+    channel, channel_into, channel_pixel, split, to_gray, to_hls, to_hls_into, to_hsv, to_hsv_into,
+    ColorChannel,
 };
 use lanekit::{ChannelOrder, LaneError};
 use serde_json::Value;
@@ -193,6 +194,11 @@ fn channels_agree_with_packed_conversions() {
     let name = &photos()[0];
     let img = rgb_png(&format!("opencv_color_filter_{name}_input.png"));
     for order in [ChannelOrder::Rgb, ChannelOrder::Bgr] {
+        let mut packed = RgbImage::new(img.width(), img.height());
+        to_hsv_into(&img, order, &mut packed).unwrap();
+        assert_eq!(packed, to_hsv(&img, order));
+        to_hls_into(&img, order, &mut packed).unwrap();
+        assert_eq!(packed, to_hls(&img, order));
         let [h, s, v] = split(&to_hsv(&img, order));
         let [hh, l, hs] = split(&to_hls(&img, order));
         let [c0, c1, c2] = split(&img);
@@ -244,6 +250,11 @@ fn bad_and_empty_inputs() {
     let img = RgbImage::new(8, 6);
     let mut wrong = GrayImage::new(6, 8);
     let err = channel_into(&img, ChannelOrder::Bgr, ColorChannel::HsvS, &mut wrong);
+    assert!(matches!(err, Err(LaneError::BadImage(_))), "{err:?}");
+    let mut wrong3 = RgbImage::new(8, 5);
+    let err = to_hsv_into(&img, ChannelOrder::Bgr, &mut wrong3);
+    assert!(matches!(err, Err(LaneError::BadImage(_))), "{err:?}");
+    let err = to_hls_into(&img, ChannelOrder::Bgr, &mut wrong3);
     assert!(matches!(err, Err(LaneError::BadImage(_))), "{err:?}");
     let empty = RgbImage::new(0, 0);
     assert_eq!(to_hsv(&empty, ChannelOrder::Bgr).dimensions(), (0, 0));
