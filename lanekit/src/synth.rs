@@ -97,6 +97,12 @@ impl MarkingColor {
 }
 
 /// A painted lane marking: a stripe of `width` centred on a world polyline.
+///
+/// The polyline is drawn as a smooth curve where it turns by less than
+/// [`SMOOTH_TURN_RAD`] (10°) at a vertex: each segment bends as a parabola
+/// with the mean curvature of the circles through its end vertices and their
+/// neighbours, so a sampled curve renders as the curve, not as chords. Sharper
+/// vertices stay corners.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Marking {
     /// Centre of the stripe, world coordinates (metres), at least two points.
@@ -575,6 +581,67 @@ struct Seg {
     dash: Option<(f64, f64)>,
     /// Index into the colour table.
     color: u8,
+    /// Curvature the segment bends with (1/m, left +; 0 for straight).
+    kappa: f64,
+}
+
+impl Seg {
+    #[inline]
+    fn bend(&self, a: f64) -> f64 {
+        bend(self.kappa, self.len, a)
+    }
+}
+
+/// Left offset (m) from its chord, at along-coordinate `a`, of a segment of
+/// length `len` bent with curvature `kappa`: the parabola `−κ a (L − a) / 2`
+/// on the chord, continued along its end tangents beyond the ends.
+#[inline]
+fn bend(kappa: f64, len: f64, a: f64) -> f64 {
+    if kappa == 0.0 {
+        0.0
+    } else if a < 0.0 {
+        -0.5 * kappa * len * a
+    } else if a > len {
+        0.5 * kappa * len * (a - len)
+    } else {
+        -0.5 * kappa * a * (len - a)
+    }
+}
+
+/// Heading (rad) of the bent segment's tangent relative to its chord at `a`.
+#[inline]
+fn bend_slope(kappa: f64, len: f64, a: f64) -> f64 {
+    let a = a.clamp(0.0, len);
+    (-0.5 * kappa * (len - 2.0 * a)).atan()
+}
+
+/// Turn angle (rad) under which a polyline vertex is treated as a sample of a
+/// smooth curve (its segments bend with the local curvature) rather than a corner.
+pub const SMOOTH_TURN_RAD: f64 = 10.0 * std::f64::consts::PI / 180.0;
+
+/// Curvature at each vertex of a polyline without repeated points: the circle
+/// through the vertex and its neighbours where the turn there is under
+/// [`SMOOTH_TURN_RAD`], else 0 (a corner); end vertices copy their neighbour.
+fn vertex_curvatures(p: &[[f64; 2]]) -> Vec<f64> {
+    let n = p.len();
+    let mut k = vec![0.0; n];
+    for i in 1..n.saturating_sub(1) {
+        let (a, b, c) = (p[i - 1], p[i], p[i + 1]);
+        let d0 = [b[0] - a[0], b[1] - a[1]];
+        let d1 = [c[0] - b[0], c[1] - b[1]];
+        let cross = d0[0] * d1[1] - d0[1] * d1[0];
+        let dot = d0[0] * d1[0] + d0[1] * d1[1];
+        let turn = cross.atan2(dot);
+        let denom = dist(a, b) * dist(b, c) * dist(a, c);
+        if turn.abs() < SMOOTH_TURN_RAD && denom > 0.0 {
+            k[i] = 2.0 * cross / denom;
+        }
+    }
+    if n >= 3 {
+        k[0] = k[1];
+        k[n - 1] = k[n - 2];
+    }
+    k
 }
 
 struct Grid {
@@ -604,7 +671,7 @@ impl Grid {
         if segs.is_empty() {
             return Self::empty();
         }
-        let reach = |s: &Seg| s.half_w + FOOTPRINT_CAP_M;
+        let reach = |s: &Seg| s.half_w + FOOTPRINT_CAP_M + sagitta(s);
         let bbox = |s: &Seg| {
             let b = [s.a[0] + s.dir[0] * s.len, s.a[1] + s.dir[1] * s.len];
             let e = reach(s) + s.half_w + FOOTPRINT_CAP_M; // along-extension + lateral reach
@@ -691,6 +758,12 @@ impl Grid {
     }
 }
 
+/// Largest bend of a segment off its chord, plus its end-tangent drift over
+/// the along-extension (m).
+fn sagitta(s: &Seg) -> f64 {
+    s.kappa.abs() * s.len * (s.len / 8.0 + 0.5 * (s.half_w + FOOTPRINT_CAP_M))
+}
+
 /// Conservative test: can a point of the cell be within the segment's reach?
 fn seg_near_cell(s: &Seg, lo: [f64; 2], cell: f64, cx: usize, cy: usize) -> bool {
     let centre = [
@@ -698,8 +771,8 @@ fn seg_near_cell(s: &Seg, lo: [f64; 2], cell: f64, cx: usize, cy: usize) -> bool
         lo[1] + (cy as f64 + 0.5) * cell,
     ];
     let half_diag = cell * std::f64::consts::FRAC_1_SQRT_2;
-    let reach = s.half_w + FOOTPRINT_CAP_M;
-    let ext = reach; // along-extension beyond the segment ends
+    let reach = s.half_w + FOOTPRINT_CAP_M + sagitta(s) * 2.0;
+    let ext = s.half_w + FOOTPRINT_CAP_M; // along-extension beyond the segment ends
     let d = [centre[0] - s.a[0], centre[1] - s.a[1]];
     let a = d[0] * s.dir[0] + d[1] * s.dir[1];
     let lat = (s.dir[0] * d[1] - s.dir[1] * d[0]).abs();
@@ -780,13 +853,18 @@ impl ProcWorld {
                     None
                 }
             });
-            let mut s0 = 0.0;
-            for w in m.polyline.windows(2) {
-                let len = dist(w[0], w[1]);
-                if len < 1e-12 {
-                    continue;
+            let mut pts: Vec<[f64; 2]> = Vec::with_capacity(m.polyline.len());
+            for &q in &m.polyline {
+                if pts.last().is_none_or(|l| dist(*l, q) > 1e-12) {
+                    pts.push(q);
                 }
+            }
+            let kv = vertex_curvatures(&pts);
+            let mut s0 = 0.0;
+            for (i, w) in pts.windows(2).enumerate() {
+                let len = dist(w[0], w[1]);
                 segs.push(Seg {
+                    kappa: 0.5 * (kv[i] + kv[i + 1]),
                     a: w[0],
                     dir: [(w[1][0] - w[0][0]) / len, (w[1][1] - w[0][1]) / len],
                     len,
@@ -844,7 +922,8 @@ impl ProcWorld {
         for &si in self.grid.cell_items(p[0], p[1]) {
             let s = &self.segs[si as usize];
             let d = [p[0] - s.a[0], p[1] - s.a[1]];
-            let lat = s.dir[0] * d[1] - s.dir[1] * d[0];
+            let a = d[0] * s.dir[0] + d[1] * s.dir[1];
+            let lat = s.dir[0] * d[1] - s.dir[1] * d[0] - s.bend(a);
             let hw = s.half_w;
             if lat.abs() >= hw + FOOTPRINT_CAP_M * 0.5 {
                 continue;
@@ -861,7 +940,6 @@ impl ProcWorld {
             let et = ((s.dir[0] * ju[0] + s.dir[1] * ju[1]).abs()
                 + (s.dir[0] * jv[0] + s.dir[1] * jv[1]).abs())
             .clamp(FOOTPRINT_MIN_M, FOOTPRINT_CAP_M);
-            let a = d[0] * s.dir[0] + d[1] * s.dir[1];
             let ext = hw + et * 0.5;
             if a < -ext || a > s.len + ext {
                 continue;
@@ -1533,22 +1611,7 @@ impl Road {
         let center = clean_path(path)?;
         let left = offset_polyline(&center, style.lane_width / 2.0)?;
         let right = offset_polyline(&center, -style.lane_width / 2.0)?;
-        let n = center.len();
-        let curvature = (0..n)
-            .map(|i| {
-                if i == 0 || i + 1 == n {
-                    return 0.0;
-                }
-                let (a, b, c) = (center[i - 1], center[i], center[i + 1]);
-                let cross = (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
-                let denom = dist(a, b) * dist(b, c) * dist(a, c);
-                if denom > 0.0 {
-                    2.0 * cross / denom
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        let curvature = vertex_curvatures(&center);
         Ok(Self {
             center,
             curvature,
@@ -1631,15 +1694,21 @@ impl Road {
         for (i, w) in self.center.windows(2).enumerate() {
             let len = dist(w[0], w[1]);
             let dir = [(w[1][0] - w[0][0]) / len, (w[1][1] - w[0][1]) / len];
+            let kappa = 0.5 * (self.curvature[i] + self.curvature[i + 1]);
             let d = [p[0] - w[0][0], p[1] - w[0][1]];
             let t = (d[0] * dir[0] + d[1] * dir[1]).clamp(0.0, len);
-            let q = [w[0][0] + t * dir[0], w[0][1] + t * dir[1]];
+            // Closest point on the bent segment (the curve the renderer draws).
+            let b = bend(kappa, len, t);
+            let q = [
+                w[0][0] + t * dir[0] - b * dir[1],
+                w[0][1] + t * dir[1] + b * dir[0],
+            ];
             let e = dist(p, q);
             if best.as_ref().is_none_or(|(be, _)| e < *be) {
-                let lat = dir[0] * d[1] - dir[1] * d[0];
+                let lat = dir[0] * d[1] - dir[1] * d[0] - b;
                 let f = t / len;
                 let k = self.curvature[i] * (1.0 - f) + self.curvature[i + 1] * f;
-                let heading = dir[1].atan2(dir[0]);
+                let heading = dir[1].atan2(dir[0]) + bend_slope(kappa, len, t);
                 best = Some((
                     e,
                     LaneTruth {
@@ -1675,8 +1744,10 @@ pub fn straight_road(x_from: f64, x_to: f64, style: &RoadStyle) -> Result<Road, 
 /// origin heading along +x at arc length 0 and turns with signed `radius`
 /// (metres; positive = turning left, centre of the circle at (0, radius)),
 /// from arc length `s_from` to `s_to` (metres, `s_from < s_to`; a full circle
-/// is 2π|radius|). The lines are exact offset arcs (radius ∓ lane_width/2)
-/// sampled with a chord error under 0.1 mm; the curvature is exactly
+/// is 2π|radius|). The lines are offset arcs (radius ∓ lane_width/2) sampled
+/// every (|radius| − lane_width/2)/10 (at most 0.25 m) exactly on the arcs;
+/// the renderer bends each segment with the curvature of its circle, so the
+/// drawn lines are the arcs to within 0.1 mm. The curvature is exactly
 /// `1/radius`.
 pub fn curved_road(
     radius: f64,
@@ -1698,9 +1769,9 @@ pub fn curved_road(
             "curved_road: need finite s_from < s_to (span <= 1e5 m), got {s_from}, {s_to}"
         )));
     }
-    let step = (8.0 * (radius.abs() - style.lane_width / 2.0) * 1e-4)
-        .sqrt()
-        .clamp(0.005, 1.0);
+    // Segments bend with the exact curvature of their circle, so a coarse step
+    // is exact to O(L^4 / R^3) (under 0.1 mm with L = R/10, L <= 0.25 m).
+    let step = (0.1 * (radius.abs() - style.lane_width / 2.0)).clamp(0.005, 0.25);
     let n = (((s_to - s_from) / step).ceil() as usize).max(1);
     let hw = style.lane_width / 2.0;
     let mut center = Vec::with_capacity(n + 1);

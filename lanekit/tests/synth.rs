@@ -866,3 +866,75 @@ fn road_builders_offset_lines_and_lane_truth() {
     );
     assert!((cl[0][0] - cl[720][0]).abs() < 1e-9);
 }
+
+#[test]
+fn curved_road_lines_follow_the_exact_arcs() {
+    // Coarse sampling (R/10) with bent segments must still render the arcs.
+    for radius in [2.0, -3.5] {
+        let cfg = rgb_cfg();
+        let style = RoadStyle {
+            asphalt_gray: ASPHALT as u8,
+            noise_amplitude: 0,
+            ..RoadStyle::f1tenth()
+        };
+        let road = curved_road(radius, -1.0, 6.0, &style).unwrap();
+        let mut cam = SynthCamera::new(cfg.clone(), road.ground().unwrap()).unwrap();
+        let pose = [0.1, 0.02, 0.03];
+        let img = cam.render(pose).unwrap();
+        let hw = style.marking_width / 2.0;
+        let mut checked = 0;
+        for v in (150u32..470).step_by(10) {
+            for off in [0.4, -0.4] {
+                // Exact offset arc: c(s) + o n(s), c(s) = (R sin(s/R), R (1 − cos(s/R))).
+                let crossing = |dr: f64| {
+                    let o = off + dr;
+                    let proj = |sa: f64| {
+                        let th = sa / radius;
+                        let w = [
+                            radius * th.sin() - o * th.sin(),
+                            radius * (1.0 - th.cos()) + o * th.cos(),
+                        ];
+                        let q = to_vehicle(pose, w);
+                        if q[0] < cfg.mount.x + 0.01 {
+                            return None;
+                        }
+                        cfg.mount.ground_to_pixel(&cfg.camera, q[0], q[1])
+                    };
+                    let (mut lo, mut hi) = (0.0, 1.6_f64);
+                    let vf = f64::from(v);
+                    if !(proj(lo).is_none_or(|p| p[1] > vf) && proj(hi).is_some_and(|p| p[1] < vf))
+                    {
+                        return None;
+                    }
+                    for _ in 0..80 {
+                        let mid = 0.5 * (lo + hi);
+                        if proj(mid).is_none_or(|p| p[1] > vf) {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    proj(0.5 * (lo + hi)).map(|p| p[0])
+                };
+                let (Some(ua), Some(ub)) = (crossing(-hw), crossing(hw)) else {
+                    continue;
+                };
+                let (ul, ur) = (ua.min(ub), ua.max(ub));
+                if ul < 4.0 || ur > 635.0 {
+                    continue;
+                }
+                let (s, m) = row_blob(&img, v, (ul - 4.0) as u32, (ur + 4.0) as u32);
+                let (left, right) = (m - s / 2.0, m + s / 2.0);
+                assert!(
+                    (left - ul).abs() < 0.25 && (right - ur).abs() < 0.25,
+                    "R {radius} row {v} line {off}: edges ({left:.3}, {right:.3}) vs arc ({ul:.3}, {ur:.3})"
+                );
+                checked += 1;
+            }
+        }
+        assert!(
+            checked >= 5,
+            "only {checked} crossings checked for R {radius}"
+        );
+    }
+}
