@@ -64,10 +64,12 @@ use nalgebra::Vector3;
 /// metres) are shaded as featureless average ground ("far ground").
 pub const MAX_RANGE_M: f64 = 1000.0;
 
-/// Largest footprint extent (metres) used by the marking anti-aliasing; pixels
+/// Largest footprint extent (metres) used by the marking anti-aliasing (0.2 m:
+/// reached across a line only near the horizon, along a line beyond ~3.4 m for
+/// the F1TENTH camera and ~8 m for monosim); pixels
 /// whose ground footprint is wider (near the horizon) are treated as if it were
 /// this wide. It also bounds how far from a marking the spatial grid looks.
-const FOOTPRINT_CAP_M: f64 = 0.5;
+const FOOTPRINT_CAP_M: f64 = 0.2;
 /// Smallest footprint extent (metres), to avoid dividing by zero.
 const FOOTPRINT_MIN_M: f64 = 1e-6;
 /// Cell sizes (metres) of the two octaves of the asphalt value noise and their weights.
@@ -690,7 +692,7 @@ impl Grid {
             hi = [hi[0].max(b[2]), hi[1].max(b[3])];
         }
         let area = (hi[0] - lo[0]) * (hi[1] - lo[1]);
-        let cell = 0.5f64.max((area / 4.0e6).sqrt());
+        let cell = 0.25f64.max((area / 4.0e6).sqrt());
         let nx = (((hi[0] - lo[0]) / cell).ceil() as usize).max(1);
         let ny = (((hi[1] - lo[1]) / cell).ceil() as usize).max(1);
         let inv = 1.0 / cell;
@@ -1041,8 +1043,8 @@ impl Mip {
     fn sample(&self, col: f64, row: f64) -> [f32; 3] {
         let c = col.clamp(0.0, (self.w - 1) as f64);
         let r = row.clamp(0.0, (self.h - 1) as f64);
-        let c0 = c.floor() as usize;
-        let r0 = r.floor() as usize;
+        let c0 = c as usize;
+        let r0 = r as usize;
         let c1 = (c0 + 1).min(self.w - 1);
         let r1 = (r0 + 1).min(self.h - 1);
         let tc = (c - c0 as f64) as f32;
@@ -1133,6 +1135,18 @@ fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// `x.floor()` without a libm call (the baseline x86-64 target has no
+/// rounding instruction); exact for |x| < 2^52.
+#[inline]
+fn fast_floor(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
 /// Side of the periodic lattice of the asphalt value noise (cells).
 const LATTICE_N: usize = 256;
 
@@ -1149,8 +1163,8 @@ fn build_lattice(seed: u64) -> Vec<f32> {
 fn value_noise(lat: &[f32], x: f64, y: f64, inv_cell: f64, shift: usize) -> f32 {
     let fx = x * inv_cell;
     let fy = y * inv_cell;
-    let ix = fx.floor();
-    let iy = fy.floor();
+    let ix = fast_floor(fx);
+    let iy = fast_floor(fy);
     let tx = (fx - ix) as f32;
     let ty = (fy - iy) as f32;
     let sx = tx * tx * (3.0 - 2.0 * tx);
@@ -1397,7 +1411,8 @@ impl SynthCamera {
                     *vk += (sum as f32 - 510.0) * (ctx.noise_std / 147.80)
                 }
             }
-            let q = val.map(|x| x.round().clamp(0.0, 255.0) as u8);
+            // Round half up after clamping (no libm call; NaN cannot occur).
+            let q = val.map(|x| (x.clamp(0.0, 255.0) + 0.5) as u8);
             if ctx.bgr {
                 px.copy_from_slice(&[q[2], q[1], q[0]]);
             } else {
