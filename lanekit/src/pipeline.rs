@@ -1,1 +1,734 @@
-//! Placeholder: being written (see the lanekit issue).
+//! The per-frame lane-detection chain and its per-dataset presets.
+//!
+//! One pass per frame, no allocation once built:
+//! 1. **gather**: one precomputed [`RemapTable`] (built once per configuration
+//!    by [`GeometryChain::build_table`]: resize → rotate → undistort →
+//!    bird's-eye, composed) turns the camera frame into the bird's-eye RGB image;
+//! 2. **binarize**: [`ThresholdConfig::apply_into`] extracts only the needed
+//!    colour channel(s) of that smaller image, blurs, thresholds and opens;
+//! 3. **search**: the [`LaneTracker`] searches around the previous fit or with
+//!    sliding windows inside the speed-adaptive region of interest
+//!    ([`RoiConfig`]), fits, checks, smooths and converts to the vehicle frame.
+//!
+//! Every stage buffer is reachable for notebooks ([`LanePipeline::birds_eye`],
+//! [`LanePipeline::binary`], [`LanePipeline::windows`], [`LanePipeline::tracker`], ...),
+//! and [`draw_overlay`] renders them for inspection and golden images.
+//!
+//! Metric scale: with a metric bird's-eye grid ([`BirdsEye::Mount`]) the
+//! pixel-to-metre map is exact ([`BirdsEyeGrid::pixel_to_ground`]: row → x
+//! ahead, column → y left). A homography bird's-eye ([`BirdsEye::Homography`])
+//! has no metric grid, so [`PipelineConfig::pixel_scale`] gives metres per
+//! pixel (Udacity's convention: 30 m per 720 rows, 3.7 m per 700 columns at
+//! 1280x720).
+
+use image::{GrayImage, Rgb, RgbImage};
+
+use crate::camera::CameraModel;
+use crate::color::ColorChannel;
+use crate::filter::{FilterScratch, ThresholdConfig};
+use crate::geometry::{perspective_transform, BirdsEyeGrid, CameraMount};
+use crate::search::{
+    LaneEstimate, LaneTracker, MetricMap, RoiConfig, Side, TrackerConfig, Window, WindowConfig,
+};
+use crate::warp::{BirdsEye, GeometryChain, RemapTable};
+use crate::{ChannelOrder, LaneError};
+
+/// Metres per pixel of a homography bird's-eye image (ignored with a metric
+/// grid). The bottom row is `x_near` metres ahead of the vehicle origin, rows
+/// up add `m_per_row`; column `center_col` is the car's centre line (`y = 0`),
+/// columns to the right subtract `m_per_col`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PixelScale {
+    /// Distance ahead of the bottom row (m).
+    pub x_near: f64,
+    /// Metres per bird's-eye row (> 0).
+    pub m_per_row: f64,
+    /// Metres per bird's-eye column (> 0).
+    pub m_per_col: f64,
+    /// Column of the car's centre line (px); `None` = the image's centre column.
+    pub center_col: Option<f64>,
+}
+
+impl Default for PixelScale {
+    /// Udacity's convention at 1280x720 (30 m / 720 rows, 3.7 m / 700
+    /// columns), bottom row 5 m ahead, centred camera.
+    fn default() -> Self {
+        Self {
+            x_near: 5.0,
+            m_per_row: 30.0 / 720.0,
+            m_per_col: 3.7 / 700.0,
+            center_col: None,
+        }
+    }
+}
+
+/// Everything the pipeline needs, built once: geometry, binarization, search,
+/// region of interest and tracking.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PipelineConfig {
+    /// Width of the input frames (px).
+    pub input_width: u32,
+    /// Height of the input frames (px).
+    pub input_height: u32,
+    /// The composed geometric chain from the input frame to the bird's-eye image.
+    pub geometry: GeometryChain,
+    /// Channel order of the input frames.
+    pub order: ChannelOrder,
+    /// Channel, blur, threshold and opening (on the bird's-eye image).
+    pub threshold: ThresholdConfig,
+    /// Sliding windows (bird's-eye pixels).
+    pub windows: WindowConfig,
+    /// Speed-adaptive region of interest (m).
+    pub roi: RoiConfig,
+    /// Tracking, sanity checks and smoothing.
+    pub tracker: TrackerConfig,
+    /// Degree of the lane-line polynomials (1..=3).
+    pub poly_degree: usize,
+    /// Metres per pixel for a homography bird's-eye (ignored with a metric grid).
+    pub pixel_scale: PixelScale,
+}
+
+impl Default for PipelineConfig {
+    /// [`PipelineConfig::synthetic_f1tenth`].
+    fn default() -> Self {
+        Self::synthetic_f1tenth()
+    }
+}
+
+fn pinhole(width: u32, height: u32, f: f64, cx: f64, cy: f64) -> CameraModel {
+    CameraModel {
+        intrinsics: crate::camera::CameraIntrinsics {
+            fx: f,
+            fy: f,
+            cx,
+            cy,
+            skew: 0.0,
+            width,
+            height,
+        },
+        distortion: crate::camera::Distortion::default(),
+    }
+}
+
+impl PipelineConfig {
+    /// The 1:10 synthetic car of [`crate::synth::SynthConfig::f1tenth_default`]:
+    /// 640x480 pinhole, fx = fy = 380, cx = 320, cy = 240, camera 0.15 m high,
+    /// 0.10 m ahead of the rear axle, pitched 20° down; lane 0.8 m between line
+    /// centres, 0.05 m white lines on grey asphalt
+    /// ([`crate::synth::RoadStyle::f1tenth`]).
+    ///
+    /// Bird's-eye grid 0.8..2.6 m ahead, ±1.0 m, 100 px/m (200x180): the
+    /// camera sees ±0.42 m at 0.6 m ahead, so both lines of a 0.8 m lane are in
+    /// view from about 0.8 m ahead even with the car 0.16 m off centre.
+    /// Binarization: grey > 140 (white paint on grey-80 asphalt), 5x5 blur,
+    /// 3x3 opening. ROI far edge `clamp(1.6 + 0.4 v, 1.5, 2.6)` m. Lines are fitted with
+    /// degree 2; tracker widths 0.5..1.2 m.
+    pub fn synthetic_f1tenth() -> Self {
+        let grid = BirdsEyeGrid {
+            x_near: 0.8,
+            x_far: 2.6,
+            y_left: 1.0,
+            y_right: -1.0,
+            px_per_m: 100.0,
+        };
+        Self {
+            input_width: 640,
+            input_height: 480,
+            geometry: GeometryChain {
+                resize: None,
+                rotate_deg: 0.0,
+                undistort: None,
+                birds_eye: BirdsEye::Mount {
+                    camera: pinhole(640, 480, 380.0, 320.0, 240.0),
+                    mount: CameraMount {
+                        x: 0.10,
+                        y: 0.0,
+                        height: 0.15,
+                        roll: 0.0,
+                        pitch: 20f64.to_radians(),
+                        yaw: 0.0,
+                    },
+                    grid,
+                },
+            },
+            order: ChannelOrder::Bgr,
+            threshold: ThresholdConfig {
+                channel: ColorChannel::Gray,
+                blur_ksize: 5,
+                blur_sigma: 0.0,
+                threshold: 140,
+                open_ksize: 3,
+                second: None,
+            },
+            windows: WindowConfig {
+                n_windows: 9,
+                margin_px: 12,
+                min_pixels: 15,
+                lane_width_px_prior: 80.0,
+                min_separation_px: 40,
+                histogram_fraction: 0.4,
+                min_base_count: 5,
+            },
+            roi: RoiConfig {
+                d0: 1.6,
+                t_preview: 0.4,
+                d_min: 1.5,
+                d_max: 2.6,
+            },
+            tracker: TrackerConfig {
+                search_margin_px: 10,
+                min_line_pixels: 40,
+                full_confidence_pixels: 400,
+                lane_width_nominal: 0.8,
+                lane_width_min: 0.5,
+                lane_width_max: 1.2,
+                max_width_variation: 0.25,
+                max_curvature: 2.0,
+                max_line_width_px: 20.0,
+                ..TrackerConfig::default()
+            },
+            poly_degree: 2,
+            pixel_scale: PixelScale::default(),
+        }
+    }
+
+    /// The original authors' simulator camera (monosim,
+    /// [`crate::synth::SynthConfig::monosim`]): 640x480, fx = fy = 400,
+    /// cx = 320, cy = 240, no distortion, mounted 0.83 m high, 2.0 m ahead of
+    /// the rear axle, pitched 30° down; lane = two white lines at ±0.5 m,
+    /// 0.113 m wide on black. Thresholds HSV V > 30, 5x5 blur, 5x5 opening
+    /// ([`ThresholdConfig::monosim`]). Grid 2.6..6.6 m ahead, ±1.5 m, 80 px/m
+    /// (240x320). ROI `clamp(4 + 1.0 v, 4, 6.6)` m.
+    pub fn monosim() -> Self {
+        let grid = BirdsEyeGrid {
+            x_near: 2.6,
+            x_far: 6.6,
+            y_left: 1.5,
+            y_right: -1.5,
+            px_per_m: 80.0,
+        };
+        Self {
+            input_width: 640,
+            input_height: 480,
+            geometry: GeometryChain {
+                resize: None,
+                rotate_deg: 0.0,
+                undistort: None,
+                birds_eye: BirdsEye::Mount {
+                    camera: pinhole(640, 480, 400.0, 320.0, 240.0),
+                    mount: CameraMount {
+                        x: 2.0,
+                        y: 0.0,
+                        height: 0.83,
+                        roll: 0.0,
+                        pitch: 30f64.to_radians(),
+                        yaw: 0.0,
+                    },
+                    grid,
+                },
+            },
+            order: ChannelOrder::Bgr,
+            threshold: ThresholdConfig::monosim(),
+            windows: WindowConfig {
+                n_windows: 9,
+                margin_px: 14,
+                min_pixels: 20,
+                lane_width_px_prior: 80.0,
+                min_separation_px: 40,
+                histogram_fraction: 0.4,
+                min_base_count: 5,
+            },
+            roi: RoiConfig {
+                d0: 4.0,
+                t_preview: 1.0,
+                d_min: 4.0,
+                d_max: 6.6,
+            },
+            tracker: TrackerConfig {
+                search_margin_px: 12,
+                min_line_pixels: 60,
+                full_confidence_pixels: 1000,
+                lane_width_nominal: 1.0,
+                lane_width_min: 0.6,
+                lane_width_max: 1.5,
+                max_width_variation: 0.3,
+                max_curvature: 2.0,
+                ..TrackerConfig::default()
+            },
+            poly_degree: 2,
+            pixel_scale: PixelScale::default(),
+        }
+    }
+
+    /// Udacity `CarND-Advanced-Lane-Lines` dashcam (1280x720, distortion not
+    /// corrected: the calibration is not part of the data). Resized to
+    /// 640x360, then the Udacity trapezoid homography (src
+    /// `[[585,460],[203,720],[1127,720],[695,460]]`, dst
+    /// `[[320,0],[320,720],[960,720],[960,0]]`, both halved) to a 640x360
+    /// bird's-eye. Scale: 30 m / 360 rows, 3.7 m / 350 columns (Udacity's
+    /// 30 m / 720 px and 3.7 m / 700 px at half size), bottom row 5 m ahead.
+    /// Binarization [`ThresholdConfig::udacity_daylight`] (HLS S > 120 OR
+    /// L > 200). Widths 2.5..5 m.
+    pub fn udacity_advanced() -> Self {
+        let s = 0.5;
+        let src = [
+            [585.0, 460.0],
+            [203.0, 720.0],
+            [1127.0, 720.0],
+            [695.0, 460.0],
+        ]
+        .map(|p| [p[0] * s, p[1] * s]);
+        let dst = [[320.0, 0.0], [320.0, 720.0], [960.0, 720.0], [960.0, 0.0]]
+            .map(|p| [p[0] * s, p[1] * s]);
+        Self::homography_preset(
+            1280,
+            720,
+            Some((640, 360)),
+            &src,
+            &dst,
+            (640, 360),
+            30.0 / 360.0,
+            3.7 / 350.0,
+        )
+    }
+
+    /// Udacity `CarND-LaneLines-P1` photos (960x540, solid white and yellow
+    /// lines). Resized to 640x360; trapezoid src (in 960x540 pixels)
+    /// `[[440,330],[150,540],[870,540],[530,330]]` to dst
+    /// `[[160,0],[160,360],[480,360],[480,0]]` in a 640x360 bird's-eye; scale
+    /// 3.7 m per 320 columns (the lane), 30 m / 360 rows, bottom row 5 m ahead.
+    pub fn udacity_p1() -> Self {
+        let s = 640.0 / 960.0;
+        let src = [
+            [440.0, 330.0],
+            [150.0, 540.0],
+            [870.0, 540.0],
+            [530.0, 330.0],
+        ]
+        .map(|p| [p[0] * s, p[1] * s]);
+        let dst = [[160.0, 0.0], [160.0, 360.0], [480.0, 360.0], [480.0, 0.0]];
+        Self::homography_preset(
+            960,
+            540,
+            Some((640, 360)),
+            &src,
+            &dst,
+            (640, 360),
+            30.0 / 360.0,
+            3.7 / 320.0,
+        )
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn homography_preset(
+        in_w: u32,
+        in_h: u32,
+        resize: Option<(u32, u32)>,
+        src: &[[f64; 2]; 4],
+        dst: &[[f64; 2]; 4],
+        (bw, bh): (u32, u32),
+        m_per_row: f64,
+        m_per_col: f64,
+    ) -> Self {
+        // A degenerate trapezoid cannot happen with these constants; fall back to identity.
+        let h = perspective_transform(src, dst).unwrap_or_else(|_| nalgebra::Matrix3::identity());
+        let lane_px = 3.7 / m_per_col;
+        Self {
+            input_width: in_w,
+            input_height: in_h,
+            geometry: GeometryChain {
+                resize,
+                rotate_deg: 0.0,
+                undistort: None,
+                birds_eye: BirdsEye::Homography {
+                    h,
+                    width: bw,
+                    height: bh,
+                },
+            },
+            order: ChannelOrder::Bgr,
+            threshold: ThresholdConfig::udacity_daylight(),
+            windows: WindowConfig {
+                n_windows: 9,
+                margin_px: 40,
+                min_pixels: 40,
+                lane_width_px_prior: lane_px,
+                min_separation_px: (0.5 * lane_px) as u32,
+                histogram_fraction: 0.5,
+                min_base_count: 5,
+            },
+            // The bird's-eye covers only 30 m (5..35 m ahead), so the far edge
+            // saturates at d_max = 35 m from 10 m/s up; below that the window
+            // stack shortens (25 m ahead at standstill).
+            roi: RoiConfig {
+                d0: 25.0,
+                t_preview: 1.0,
+                d_min: 20.0,
+                d_max: 35.0,
+            },
+            tracker: TrackerConfig {
+                search_margin_px: 30,
+                min_line_pixels: 60,
+                full_confidence_pixels: 2000,
+                lane_width_nominal: 3.7,
+                lane_width_min: 2.5,
+                lane_width_max: 5.0,
+                max_width_variation: 1.0,
+                max_curvature: 0.1,
+                // Painted lines are 10-15 bird's-eye px wide (RMS 3-4 px alone).
+                parallel_max_rms_px: 10.0,
+                ..TrackerConfig::default()
+            },
+            poly_degree: 2,
+            pixel_scale: PixelScale {
+                x_near: 5.0,
+                m_per_row,
+                m_per_col,
+                center_col: None,
+            },
+        }
+    }
+
+    /// Checks every part; the geometry is validated by [`GeometryChain::validate`].
+    pub fn validate(&self) -> Result<(), LaneError> {
+        if self.input_width == 0 || self.input_height == 0 {
+            return Err(LaneError::InvalidConfig(format!(
+                "PipelineConfig: input size must be non-zero, got {}x{}",
+                self.input_width, self.input_height
+            )));
+        }
+        self.geometry.validate()?;
+        self.threshold.validate()?;
+        self.windows.validate()?;
+        self.roi.validate()?;
+        self.tracker.validate()?;
+        if !(1..=3).contains(&self.poly_degree) {
+            return Err(LaneError::InvalidConfig(format!(
+                "PipelineConfig.poly_degree must be 1..=3, got {}",
+                self.poly_degree
+            )));
+        }
+        if let BirdsEye::Homography { .. } = self.geometry.birds_eye {
+            let p = &self.pixel_scale;
+            let ok = p.x_near.is_finite()
+                && p.m_per_row.is_finite()
+                && p.m_per_row > 0.0
+                && p.m_per_col.is_finite()
+                && p.m_per_col > 0.0
+                && p.center_col.is_none_or(f64::is_finite);
+            if !ok {
+                return Err(LaneError::InvalidConfig(format!(
+                    "PipelineConfig.pixel_scale: {p:?}"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The pixel-to-metre map of the bird's-eye image this configuration produces.
+    pub fn metric_map(&self, birds_w: u32, birds_h: u32) -> Result<MetricMap, LaneError> {
+        match &self.geometry.birds_eye {
+            BirdsEye::Mount { grid, .. } => MetricMap::from_fn(|u, v| grid.pixel_to_ground(u, v)),
+            BirdsEye::Homography { .. } => {
+                let p = &self.pixel_scale;
+                let c = p.center_col.unwrap_or(0.5 * (birds_w as f64 - 1.0));
+                MetricMap::from_meters_per_pixel(birds_h, p.x_near, p.m_per_row, c, p.m_per_col)
+            }
+        }
+    }
+}
+
+/// The per-frame lane detector: owns the remap table, every stage buffer and
+/// the tracker, so [`LanePipeline::process`] allocates nothing.
+#[derive(Debug)]
+pub struct LanePipeline {
+    cfg: PipelineConfig,
+    table: RemapTable,
+    map: MetricMap,
+    birds: RgbImage,
+    binary: GrayImage,
+    valid: GrayImage,
+    scratch: FilterScratch,
+    tracker: LaneTracker,
+    row_top: u32,
+    speed: f64,
+}
+
+impl LanePipeline {
+    /// Validates the configuration and builds the remap table and buffers.
+    pub fn new(cfg: PipelineConfig) -> Result<Self, LaneError> {
+        cfg.validate()?;
+        let table = cfg
+            .geometry
+            .build_table(cfg.input_width, cfg.input_height)?;
+        let (w, h) = (table.width(), table.height());
+        if w == 0 || h == 0 {
+            return Err(LaneError::InvalidConfig("bird's-eye image is empty".into()));
+        }
+        let map = cfg.metric_map(w, h)?;
+        let tracker = LaneTracker::new(cfg.tracker, cfg.windows, cfg.poly_degree)?;
+        // Where the bird's-eye image sees the camera frame, shrunk by the
+        // blur and opening radii plus one pixel (see `suppress_border_runs`).
+        let white = RgbImage::from_pixel(cfg.input_width, cfg.input_height, Rgb([255, 255, 255]));
+        let mut seen = RgbImage::new(w, h);
+        table.remap_into(&white, &mut seen)?;
+        let seen_mask = GrayImage::from_fn(w, h, |u, v| {
+            image::Luma([if seen.get_pixel(u, v).0[0] == 255 {
+                255
+            } else {
+                0
+            }])
+        });
+        let k = 2 * (cfg.threshold.blur_ksize / 2 + cfg.threshold.open_ksize / 2 + 1) + 1;
+        let valid = crate::filter::erode(&seen_mask, k)?;
+        let mut p = Self {
+            cfg,
+            table,
+            map,
+            birds: RgbImage::new(w, h),
+            binary: GrayImage::new(w, h),
+            valid,
+            scratch: FilterScratch::new(),
+            tracker,
+            row_top: 0,
+            speed: 0.0,
+        };
+        // Grow the filter scratch once so that the first frame does not allocate.
+        let (birds, binary) = (&p.birds, &mut p.binary);
+        p.cfg
+            .threshold
+            .apply_into(birds, p.cfg.order, &mut p.scratch, binary)?;
+        p.row_top = p.cfg.roi.top_row(0.0, &p.map, h)?;
+        Ok(p)
+    }
+
+    /// Processes one frame at the longitudinal speed `speed_mps` (m/s; sets
+    /// the region of interest). Errors: a frame of another size than
+    /// configured → `BadImage`; a non-finite speed → `InvalidConfig`. A lane
+    /// that cannot be found is reported in the estimate's status, not as an error.
+    pub fn process(
+        &mut self,
+        frame: &RgbImage,
+        speed_mps: f64,
+    ) -> Result<&LaneEstimate, LaneError> {
+        if !speed_mps.is_finite() {
+            return Err(LaneError::InvalidConfig(format!(
+                "speed must be finite, got {speed_mps}"
+            )));
+        }
+        let expect = (self.cfg.input_width, self.cfg.input_height);
+        if frame.dimensions() != expect {
+            return Err(LaneError::BadImage(format!(
+                "frame is {:?}, the pipeline is configured for {:?}",
+                frame.dimensions(),
+                expect
+            )));
+        }
+        self.table.remap_into(frame, &mut self.birds)?;
+        self.cfg.threshold.apply_into(
+            &self.birds,
+            self.cfg.order,
+            &mut self.scratch,
+            &mut self.binary,
+        )?;
+        suppress_border_runs(&mut self.binary, &self.valid);
+        self.speed = speed_mps;
+        self.row_top = self
+            .cfg
+            .roi
+            .top_row(speed_mps, &self.map, self.binary.height())?;
+        self.tracker.update(&self.binary, &self.map, self.row_top)
+    }
+
+    /// Forgets the tracking history (e.g. after a jump in the scene).
+    pub fn reset(&mut self) {
+        self.tracker.reset();
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PipelineConfig {
+        &self.cfg
+    }
+
+    /// The last estimate.
+    pub fn estimate(&self) -> &LaneEstimate {
+        self.tracker.estimate()
+    }
+
+    /// The composed remap table (input frame → bird's-eye).
+    pub fn table(&self) -> &RemapTable {
+        &self.table
+    }
+
+    /// The bird's-eye pixel-to-metre map.
+    pub fn metric_map(&self) -> &MetricMap {
+        &self.map
+    }
+
+    /// The last bird's-eye colour image (input channel order).
+    pub fn birds_eye(&self) -> &RgbImage {
+        &self.birds
+    }
+
+    /// The last binary bird's-eye mask (0/255).
+    pub fn binary(&self) -> &GrayImage {
+        &self.binary
+    }
+
+    /// Where the bird's-eye image sees the camera frame, shrunk by the blur
+    /// and opening radii plus one pixel (255 = valid). Runs of the binary
+    /// mask touching its border are cleared before the search.
+    pub fn valid_mask(&self) -> &GrayImage {
+        &self.valid
+    }
+
+    /// The last sliding windows (empty or stale when the frame was tracked
+    /// around the previous fit, see [`LaneTracker::method`]).
+    pub fn windows(&self) -> &[Window] {
+        &self.tracker.sliding().windows
+    }
+
+    /// The tracker (pixels used, method, sliding-window result).
+    pub fn tracker(&self) -> &LaneTracker {
+        &self.tracker
+    }
+
+    /// First row of the last search region.
+    pub fn roi_top_row(&self) -> u32 {
+        self.row_top
+    }
+
+    /// Speed of the last frame (m/s).
+    pub fn last_speed(&self) -> f64 {
+        self.speed
+    }
+
+    /// Runs the binarization of [`PipelineConfig::threshold`] alone on any
+    /// bird's-eye image (allocates; for notebooks).
+    pub fn binarize(&self, birds_eye: &RgbImage) -> Result<GrayImage, LaneError> {
+        let mut out = GrayImage::new(birds_eye.width(), birds_eye.height());
+        self.cfg.threshold.apply_into(
+            birds_eye,
+            self.cfg.order,
+            &mut FilterScratch::new(),
+            &mut out,
+        )?;
+        Ok(out)
+    }
+}
+
+/// Clears every horizontal run of marked pixels that touches the border of
+/// the camera's field of view in the bird's-eye image (`valid` = 0 there): a
+/// lane line cut by the border has a biased centre, which would bend the fit.
+fn suppress_border_runs(binary: &mut GrayImage, valid: &GrayImage) {
+    let w = binary.width() as usize;
+    if w == 0 || valid.dimensions() != binary.dimensions() {
+        return;
+    }
+    let vraw = valid.as_raw();
+    let braw: &mut [u8] = binary;
+    for (row, vrow) in braw.chunks_exact_mut(w).zip(vraw.chunks_exact(w)) {
+        let mut u = 0;
+        while u < w {
+            if row[u] == 0 {
+                u += 1;
+                continue;
+            }
+            let start = u;
+            while u < w && row[u] != 0 {
+                u += 1;
+            }
+            // Run start..u: both ends and their outer neighbours must be valid.
+            let left_ok = start > 0 && vrow[start - 1] != 0 && vrow[start] != 0;
+            let right_ok = u < w && vrow[u] != 0 && vrow[u - 1] != 0;
+            if !(left_ok && right_ok) {
+                row[start..u].iter_mut().for_each(|p| *p = 0);
+            }
+        }
+    }
+}
+
+fn put(img: &mut RgbImage, u: i64, v: i64, c: [u8; 3]) {
+    if u >= 0 && v >= 0 && (u as u32) < img.width() && (v as u32) < img.height() {
+        img.put_pixel(u as u32, v as u32, Rgb(c));
+    }
+}
+
+/// Renders the last frame's stages on the bird's-eye image (RGB order,
+/// allocates): the bird's-eye colour image dimmed to 40 %, binary pixels light
+/// grey, left-line pixels red, right-line pixels blue, search windows green,
+/// the top of the search region cyan, the fitted left/right lines yellow and
+/// the centre line magenta.
+pub fn draw_overlay(p: &LanePipeline) -> RgbImage {
+    let birds = p.birds_eye();
+    let (w, h) = birds.dimensions();
+    let mut out = RgbImage::new(w, h);
+    let rgb_order = p.config().order == ChannelOrder::Rgb;
+    for (o, (s, b)) in out
+        .pixels_mut()
+        .zip(birds.pixels().zip(p.binary().pixels()))
+    {
+        let c = if rgb_order {
+            s.0
+        } else {
+            [s.0[2], s.0[1], s.0[0]]
+        };
+        *o = if b.0[0] != 0 {
+            Rgb([200, 200, 200])
+        } else {
+            Rgb(c.map(|x| (u16::from(x) * 2 / 5) as u8))
+        };
+    }
+    let (lp, rp) = p.tracker().line_pixels();
+    for px in lp {
+        put(&mut out, px[0] as i64, px[1] as i64, [255, 40, 40]);
+    }
+    for px in rp {
+        put(&mut out, px[0] as i64, px[1] as i64, [40, 80, 255]);
+    }
+    if p.tracker().method() == crate::search::SearchMethod::SlidingWindows {
+        for wd in p.windows() {
+            let c = if wd.side == Side::Left {
+                [0, 255, 0]
+            } else {
+                [0, 200, 80]
+            };
+            let (u0, u1, v0, v1) = (
+                wd.u_lo as i64,
+                wd.u_hi as i64 - 1,
+                wd.v_lo as i64,
+                wd.v_hi as i64 - 1,
+            );
+            for u in u0..=u1 {
+                put(&mut out, u, v0, c);
+                put(&mut out, u, v1, c);
+            }
+            for v in v0..=v1 {
+                put(&mut out, u0, v, c);
+                put(&mut out, u1, v, c);
+            }
+        }
+    }
+    let top = p.roi_top_row() as i64;
+    for u in 0..w as i64 {
+        put(&mut out, u, top, [0, 255, 255]);
+    }
+    let est = p.estimate();
+    let map = p.metric_map();
+    for (poly, c) in [
+        (est.left, [255, 255, 0]),
+        (est.right, [255, 255, 0]),
+        (est.center, [255, 0, 255]),
+    ] {
+        let Some(q) = poly else { continue };
+        let pix = map.poly_to_pixels(&q);
+        for v in top..h as i64 {
+            let u = pix.eval(v as f64).round();
+            if u.is_finite() && u.abs() < 1e6 {
+                put(&mut out, u as i64, v, c);
+                put(&mut out, u as i64 + 1, v, c);
+            }
+        }
+    }
+    out
+}

@@ -350,6 +350,102 @@ pub fn fit_pixels(pixels: &[[u32; 2]], degree: usize) -> Result<Poly, LaneError>
     f.solve()
 }
 
+/// Joint least-squares fit of two parallel lines `u = a_left + p(v)` and
+/// `u = a_right + p(v)` sharing every coefficient but the constant (the
+/// "same shape, constant offset" lane model), through two pixel sets `[u, v]`.
+/// Givens-rotation QR on the centred and scaled row coordinate, like
+/// [`PolyFitter`]. Returns the left and right polynomials and the RMS residual
+/// (px). Errors (`Numerical`) on too few pixels or distinct rows; degree 1..=3.
+pub fn fit_parallel_pixels(
+    left: &[[u32; 2]],
+    right: &[[u32; 2]],
+    degree: usize,
+) -> Result<(Poly, Poly, f64), LaneError> {
+    if !(1..=MAX_DEGREE).contains(&degree) {
+        return Err(LaneError::InvalidConfig(format!(
+            "fit_parallel_pixels: degree must be 1..=3, got {degree}"
+        )));
+    }
+    let span = |p: &[[u32; 2]]| pixel_row_span(p);
+    let (Some((l0, l1)), Some((r0, r1))) = (span(left), span(right)) else {
+        return Err(LaneError::Numerical(
+            "fit_parallel_pixels: a side has no pixels".into(),
+        ));
+    };
+    let (lo, hi) = (l0.min(r0) as f64, l1.max(r1) as f64);
+    let centre = 0.5 * (lo + hi);
+    let half = if hi > lo { 0.5 * (hi - lo) } else { 1.0 };
+    // Unknowns: [a_left, a_right, c1..c_degree]; rhs in column n.
+    let n = degree + 2;
+    let mut r = [[0.0f64; MAX_DEGREE + 3]; MAX_DEGREE + 2];
+    let mut rss = 0.0;
+    let mut count = 0usize;
+    for (side, pixels) in [(0usize, left), (1usize, right)] {
+        for px in pixels {
+            let t = (px[1] as f64 - centre) / half;
+            let mut row = [0.0f64; MAX_DEGREE + 3];
+            row[side] = 1.0;
+            let mut p = t;
+            for v in row.iter_mut().take(n).skip(2) {
+                *v = p;
+                p *= t;
+            }
+            row[n] = px[0] as f64;
+            for k in 0..n {
+                let b = row[k];
+                if b == 0.0 {
+                    continue;
+                }
+                let a = r[k][k];
+                let hh = a.hypot(b);
+                let (c, s) = (a / hh, b / hh);
+                for j in k..=n {
+                    let rk = r[k][j];
+                    let rj = row[j];
+                    r[k][j] = c * rk + s * rj;
+                    row[j] = -s * rk + c * rj;
+                }
+            }
+            rss += row[n] * row[n];
+            count += 1;
+        }
+    }
+    if count < n + 1 {
+        return Err(LaneError::Numerical(
+            "fit_parallel_pixels: too few pixels".into(),
+        ));
+    }
+    let diag_max = (0..n).map(|k| r[k][k].abs()).fold(0.0, f64::max);
+    let mut a = [0.0; MAX_DEGREE + 2];
+    for k in (0..n).rev() {
+        let d = r[k][k];
+        if !d.is_finite() || d.abs() <= 1e-10 * diag_max {
+            return Err(LaneError::Numerical(
+                "fit_parallel_pixels: rank-deficient design".into(),
+            ));
+        }
+        let mut acc = r[k][n];
+        for j in k + 1..n {
+            acc -= r[k][j] * a[j];
+        }
+        a[k] = acc / d;
+    }
+    let mut shape = [0.0; 4];
+    shape[1..=degree].copy_from_slice(&a[2..n]);
+    let make = |c0: f64| {
+        let mut c = shape;
+        c[0] = c0;
+        Poly { coeffs: c, degree }.compose_affine(1.0 / half, -centre / half, 1.0, 0.0)
+    };
+    let (pl, pr) = (make(a[0]), make(a[1]));
+    if !(pl.is_finite() && pr.is_finite()) {
+        return Err(LaneError::Numerical(
+            "fit_parallel_pixels: non-finite coefficients".into(),
+        ));
+    }
+    Ok((pl, pr, (rss / count as f64).sqrt()))
+}
+
 /// Smallest and largest row among the pixels (`None` when empty).
 pub fn pixel_row_span(pixels: &[[u32; 2]]) -> Option<(u32, u32)> {
     let mut it = pixels.iter();
@@ -763,11 +859,13 @@ pub fn sliding_windows(
 /// Sliding-window search over rows `row_top..height` of a binary image.
 ///
 /// The histogram of the lowest `histogram_fraction` of that region gives the
-/// bases ([`lane_bases`]); `n_windows` windows of half width `margin_px` are
+/// bases ([`lane_bases`]; a side missing there is looked for in the histogram
+/// of the whole region); `n_windows` windows of half width `margin_px` are
 /// stacked from the bottom up; every non-zero pixel inside is collected, and
 /// when a window holds at least `min_pixels` the next one is centred on their
-/// mean column, otherwise it continues with the last shift (following a curve
-/// across a gap in a dashed line). Errors only on an empty image or an invalid
+/// mean column, otherwise it continues with the last shift between two
+/// consecutive recentred windows (following a curve across a gap in a dashed
+/// line). Errors only on an empty image or an invalid
 /// configuration.
 pub fn sliding_windows_into(
     binary: &GrayImage,
@@ -782,7 +880,19 @@ pub fn sliding_windows_into(
     let region = h - row_top;
     let hist_rows = ((region as f64 * cfg.histogram_fraction).round() as u32).clamp(1, region);
     histogram_into(binary, h - hist_rows, &mut out.histogram);
-    let (lb, rb) = lane_bases(&out.histogram, cfg);
+    let (mut lb, mut rb) = lane_bases(&out.histogram, cfg);
+    if (lb.is_none() || rb.is_none()) && hist_rows < region {
+        // A base is missing near the car (a shadow, a gap in a dashed line):
+        // retry over the whole search region for the missing side(s).
+        histogram_into(binary, row_top, &mut out.histogram);
+        let (l2, r2) = lane_bases(&out.histogram, cfg);
+        match (lb, rb) {
+            (None, None) => (lb, rb) = (l2, r2),
+            (Some(l), None) => rb = r2.filter(|&r| r >= l + cfg.min_separation_px.max(1)),
+            (None, Some(r)) => lb = l2.filter(|&l| l + cfg.min_separation_px.max(1) <= r),
+            _ => {}
+        }
+    }
     out.left_base = lb;
     out.right_base = rb;
     let n = cfg.n_windows as u32;
@@ -796,6 +906,7 @@ pub fn sliding_windows_into(
         };
         let mut x_cur = base as f64;
         let mut shift = 0.0;
+        let mut last_mean: Option<f64> = None;
         for i in 0..n {
             let v_hi = h.saturating_sub(i * win_h);
             if v_hi <= row_top {
@@ -833,9 +944,16 @@ pub fn sliding_windows_into(
             });
             if recentred {
                 let mean = sum as f64 / count as f64;
-                shift = mean - x_cur;
+                // The trend is only taken between two consecutive recentred
+                // windows (never from the histogram base, which may sit on noise).
+                shift = match last_mean {
+                    Some(m) => mean - m,
+                    None => 0.0,
+                };
+                last_mean = Some(mean);
                 x_cur = mean;
             } else {
+                last_mean = None;
                 x_cur += shift;
             }
         }
@@ -913,6 +1031,10 @@ pub enum LaneStatus {
 /// - `heading_error = -atan(center'(x_ref))`: car heading minus lane heading,
 ///   positive when the car points left of the lane;
 /// - `curvature = center''/(1 + center'²)^1.5` at `x_ref`, 1/m, positive when the lane bends left.
+///
+/// When `x_ref` lies before the observed region, the centre line is
+/// continued to it as a circular arc from the region's near edge by default
+/// ([`Extrapolation::Arc`]; the curvature is then that of the near edge).
 ///
 /// With status `Lost` the polynomials are `None`, the scalars 0 and the
 /// confidence 0.
@@ -1010,6 +1132,55 @@ pub struct TrackerConfig {
     pub max_curvature: f64,
     /// Distance ahead where the estimate's scalars are evaluated (m), 0 = vehicle origin.
     pub reference_x: f64,
+    /// Largest mean number of pixels per row of a line (px): wider blobs
+    /// (a bright area filling the search band) are not lane lines.
+    pub max_line_width_px: f64,
+    /// Fit both lines jointly as parallel curves (same shape, constant
+    /// lateral offset) when both are found ([`fit_parallel_pixels`]): much
+    /// better conditioned when a line is only seen over part of the region.
+    pub parallel_fit: bool,
+    /// Largest RMS residual (px) of the joint parallel fit; above it the two
+    /// lines are not parallel and are fitted separately.
+    pub parallel_max_rms_px: f64,
+    /// How the centre line is continued from the near edge of the search
+    /// region back to `reference_x` when that lies before it (the bird's-eye
+    /// image never sees the road under the car).
+    pub extrapolation: Extrapolation,
+}
+
+/// Continuation of the centre line outside the observed region (see
+/// [`TrackerConfig::extrapolation`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum Extrapolation {
+    /// Evaluate the fitted polynomial itself at `reference_x`.
+    Polynomial,
+    /// Continue the centre line backwards as a circular arc with the
+    /// position, heading and curvature of the fit at the near edge `x_n` of the
+    /// search region: exact for straight and constant-radius roads, where a
+    /// polynomial extrapolated beyond its data bends away. With
+    /// `θ_n = atan(c'(x_n))`, `κ = c''/(1+c'²)^1.5` at `x_n`:
+    /// `θ_r = asin(sin θ_n − κ (x_n − x_r))`,
+    /// `y_r = c(x_n) − (cos θ_r − cos θ_n)/κ` (→ `c(x_n) − (x_n − x_r) tan θ_n` as κ → 0).
+    #[default]
+    Arc,
+}
+
+/// Position, heading and curvature at `x_r` of the circular arc leaving the
+/// polynomial `c` at `x_n` backwards (see [`Extrapolation::Arc`]).
+fn arc_back(c: &Poly, x_n: f64, x_r: f64) -> Option<(f64, f64, f64)> {
+    let (y_n, th_n, k) = (c.eval(x_n), c.d1(x_n).atan(), c.curvature(x_n));
+    let dx = x_n - x_r;
+    let (y, th) = if (k * dx).abs() < 1e-9 {
+        (y_n - dx * th_n.tan(), th_n)
+    } else {
+        let s = th_n.sin() - k * dx;
+        if !(-1.0..=1.0).contains(&s) {
+            return None;
+        }
+        let th = s.asin();
+        (y_n - (th.cos() - th_n.cos()) / k, th)
+    };
+    (y.is_finite() && th.is_finite()).then_some((y, th, k))
 }
 
 impl Default for TrackerConfig {
@@ -1027,6 +1198,10 @@ impl Default for TrackerConfig {
             max_width_variation: 0.8,
             max_curvature: 0.2,
             reference_x: 0.0,
+            max_line_width_px: 40.0,
+            parallel_fit: true,
+            parallel_max_rms_px: 4.0,
+            extrapolation: Extrapolation::Arc,
         }
     }
 }
@@ -1045,6 +1220,8 @@ impl TrackerConfig {
             self.max_width_variation,
             self.max_curvature,
             self.reference_x,
+            self.max_line_width_px,
+            self.parallel_max_rms_px,
         ]
         .iter()
         .all(|v| v.is_finite());
@@ -1058,6 +1235,8 @@ impl TrackerConfig {
             || self.max_curvature <= 0.0
             || !(0.0..=1.0).contains(&self.min_row_coverage)
             || self.full_confidence_pixels == 0
+            || self.max_line_width_px <= 0.0
+            || self.parallel_max_rms_px <= 0.0
         {
             return Err(LaneError::InvalidConfig(format!(
                 "TrackerConfig: invalid values {self:?}"
@@ -1210,7 +1389,17 @@ impl LaneTracker {
             let l = self.fit_line(&self.around_left, map, row_top, h);
             let r = self.fit_line(&self.around_right, map, row_top, h);
             if let (Some(l), Some(r)) = (l, r) {
-                if self.pair_ok(&l.metric, &r.metric, x_lo, x_hi) {
+                if let Some((jl, jr)) = self.joint(
+                    &self.around_left,
+                    &self.around_right,
+                    map,
+                    &l,
+                    &r,
+                    x_lo,
+                    x_hi,
+                ) {
+                    result = Some((Some(jl), Some(jr), true));
+                } else if self.pair_ok(&l.metric, &r.metric, x_lo, x_hi) {
                     result = Some((Some(l), Some(r), true));
                 }
             }
@@ -1222,7 +1411,20 @@ impl LaneTracker {
             let r = self.fit_line(&self.sliding.right_pixels, map, row_top, h);
             let l = l.filter(|f| self.line_ok(&f.metric, x_lo, x_hi));
             let r = r.filter(|f| self.line_ok(&f.metric, x_lo, x_hi));
+            let joint = match (&l, &r) {
+                (Some(l), Some(r)) => self.joint(
+                    &self.sliding.left_pixels,
+                    &self.sliding.right_pixels,
+                    map,
+                    l,
+                    r,
+                    x_lo,
+                    x_hi,
+                ),
+                _ => None,
+            };
             result = Some(match (l, r) {
+                _ if joint.is_some() => (joint.map(|j| j.0), joint.map(|j| j.1), true),
                 (Some(l), Some(r)) if self.pair_ok(&l.metric, &r.metric, x_lo, x_hi) => {
                     (Some(l), Some(r), true)
                 }
@@ -1251,6 +1453,34 @@ impl LaneTracker {
         Ok(&self.estimate)
     }
 
+    /// The joint parallel fit of two accepted lines, if enabled, consistent
+    /// (RMS residual) and sane.
+    #[allow(clippy::too_many_arguments)]
+    fn joint(
+        &self,
+        lpx: &[[u32; 2]],
+        rpx: &[[u32; 2]],
+        map: &MetricMap,
+        l: &LineFit,
+        r: &LineFit,
+        x_lo: f64,
+        x_hi: f64,
+    ) -> Option<(LineFit, LineFit)> {
+        if !self.cfg.parallel_fit {
+            return None;
+        }
+        let degree = l.metric.degree.min(r.metric.degree).max(1);
+        let (pl, pr, rms) = fit_parallel_pixels(lpx, rpx, degree).ok()?;
+        if rms > self.cfg.parallel_max_rms_px {
+            return None;
+        }
+        let (ml, mr) = (map.poly_to_metric(&pl), map.poly_to_metric(&pr));
+        if !self.pair_ok(&ml, &mr, x_lo, x_hi) {
+            return None;
+        }
+        Some((LineFit { metric: ml, ..*l }, LineFit { metric: mr, ..*r }))
+    }
+
     fn fit_line(
         &self,
         pixels: &[[u32; 2]],
@@ -1263,7 +1493,11 @@ impl LaneTracker {
         }
         let (lo, hi) = pixel_row_span(pixels)?;
         let region = (h - row_top).max(1) as f64;
-        let coverage = ((hi - lo + 1) as f64 / region).min(1.0);
+        let rows = (hi - lo + 1) as f64;
+        if pixels.len() as f64 > self.cfg.max_line_width_px * rows {
+            return None;
+        }
+        let coverage = (rows / region).min(1.0);
         let degree = if coverage >= self.cfg.min_row_coverage {
             self.degree
         } else if coverage >= 0.25 * self.cfg.min_row_coverage {
@@ -1357,6 +1591,11 @@ impl LaneTracker {
         }
         let center = left.lerp(&right, 0.5);
         let xr = self.cfg.reference_x;
+        let (y_r, theta_r, kappa_r) = match self.cfg.extrapolation {
+            Extrapolation::Arc if xr < x_lo => arc_back(&center, x_lo, xr),
+            _ => None,
+        }
+        .unwrap_or((center.eval(xr), center.d1(xr).atan(), center.curvature(xr)));
         self.prev = Some((left, right));
         self.prev_confidence = confidence;
         self.estimate = LaneEstimate {
@@ -1365,9 +1604,9 @@ impl LaneTracker {
             left: Some(left),
             right: Some(right),
             center: Some(center),
-            lateral_offset: -center.eval(xr),
-            heading_error: -center.d1(xr).atan(),
-            curvature: center.curvature(xr),
+            lateral_offset: -y_r,
+            heading_error: -theta_r,
+            curvature: kappa_r,
             lane_width: width,
             left_pixels: lp,
             right_pixels: rp,

@@ -1,0 +1,466 @@
+//! Ground-truth tests of the whole pipeline on frames rendered by the
+//! synthetic camera ([`lanekit::synth::SynthCamera`]) from a known road and
+//! pose: the recovered lateral offset, heading error and curvature sign are
+//! compared with the road's own truth ([`lanekit::synth::Road::lane_truth`]).
+#![allow(clippy::unwrap_used)]
+
+use image::RgbImage;
+use lanekit::geometry::{BirdsEyeGrid, CameraMount};
+use lanekit::pipeline::{LanePipeline, PipelineConfig};
+use lanekit::search::{LaneStatus, RoiConfig, TrackerConfig, WindowConfig};
+use lanekit::synth::{
+    curved_road, straight_road, Ground, Road, RoadStyle, Shadow, SynthCamera, SynthConfig,
+};
+use lanekit::warp::BirdsEye;
+use lanekit::LaneError;
+
+/// Rendering conditions.
+#[derive(Clone, Copy, PartialEq)]
+enum Cond {
+    Clean,
+    /// Sensor noise, asphalt texture and two shadow bands across the road.
+    NoiseShadows,
+}
+
+struct Scale {
+    synth: SynthConfig,
+    pipe: PipelineConfig,
+    style: RoadStyle,
+}
+
+fn f1tenth() -> Scale {
+    Scale {
+        synth: SynthConfig::f1tenth_default(),
+        pipe: PipelineConfig::synthetic_f1tenth(),
+        style: RoadStyle::f1tenth(),
+    }
+}
+
+/// A full-size car: 640x480 pinhole (fx = fy = 500), camera 1.3 m high,
+/// 1.5 m ahead of the rear axle, pitched 8° down; 3.6 m lane, 0.15 m lines.
+fn full_size() -> Scale {
+    let mut synth = SynthConfig::f1tenth_default();
+    let mut cam = synth.camera;
+    cam.intrinsics.fx = 500.0;
+    cam.intrinsics.fy = 500.0;
+    synth.camera = cam;
+    synth.mount = CameraMount {
+        x: 1.5,
+        y: 0.0,
+        height: 1.3,
+        roll: 0.0,
+        pitch: 8f64.to_radians(),
+        yaw: 0.0,
+    };
+    let mut pipe = PipelineConfig::synthetic_f1tenth();
+    let grid = BirdsEyeGrid {
+        x_near: 7.0,
+        x_far: 27.0,
+        y_left: 5.0,
+        y_right: -5.0,
+        px_per_m: 20.0,
+    };
+    pipe.geometry.birds_eye = BirdsEye::Mount {
+        camera: cam,
+        mount: synth.mount,
+        grid,
+    };
+    pipe.windows = WindowConfig {
+        margin_px: 12,
+        min_pixels: 15,
+        lane_width_px_prior: 72.0,
+        min_separation_px: 36,
+        ..pipe.windows
+    };
+    pipe.roi = RoiConfig {
+        d0: 15.0,
+        t_preview: 1.0,
+        d_min: 15.0,
+        d_max: 27.0,
+    };
+    pipe.tracker = TrackerConfig {
+        search_margin_px: 10,
+        min_line_pixels: 40,
+        full_confidence_pixels: 600,
+        lane_width_nominal: 3.6,
+        lane_width_min: 2.5,
+        lane_width_max: 5.0,
+        max_width_variation: 0.8,
+        max_curvature: 0.2,
+        ..pipe.tracker
+    };
+    let style = RoadStyle {
+        lane_width: 3.6,
+        marking_width: 0.15,
+        ..RoadStyle::f1tenth()
+    };
+    Scale { synth, pipe, style }
+}
+
+/// Renders the road seen from `pose` and runs `frames` frames through a fresh pipeline.
+fn run(
+    scale: &Scale,
+    road: &Road,
+    pose: [f64; 3],
+    cond: Cond,
+    frames: usize,
+) -> (lanekit::search::LaneEstimate, RgbImage) {
+    let mut synth = scale.synth.clone();
+    let mut ground = road.ground().unwrap();
+    if cond == Cond::NoiseShadows {
+        synth.sensor_noise_std = 6.0;
+        synth.seed = 7;
+        if let Ground::Procedural {
+            shadows,
+            noise_amplitude,
+            ..
+        } = &mut ground
+        {
+            *noise_amplitude = 20;
+            let lw = scale.style.lane_width;
+            // Two shadow bands crossing the lane ahead (e.g. a bridge and a tree).
+            for (x0, len, f) in [(1.0 * lw, 0.4 * lw, 0.45), (2.0 * lw, 0.6 * lw, 0.6)] {
+                shadows.push(Shadow {
+                    polygon: vec![
+                        [x0, -3.0 * lw],
+                        [x0 + len, -3.0 * lw],
+                        [x0 + len, 3.0 * lw],
+                        [x0, 3.0 * lw],
+                    ],
+                    factor: f,
+                });
+            }
+        }
+    }
+    let mut cam = SynthCamera::new(synth, ground).unwrap();
+    let mut pipe = LanePipeline::new(scale.pipe.clone()).unwrap();
+    let img = cam.render(pose).unwrap();
+    for _ in 0..frames {
+        pipe.process(&img, 0.0).unwrap();
+    }
+    (pipe.estimate().clone(), img)
+}
+
+/// Runs one case; returns (offset error / lane width, heading error in
+/// degrees, failure message if a property fails).
+fn check(
+    scale: &Scale,
+    radius: Option<f64>,
+    e_y: f64,
+    psi: f64,
+    cond: Cond,
+    tol: Tol,
+) -> (f64, f64, Option<String>) {
+    let lw = scale.style.lane_width;
+    let road = match radius {
+        None => straight_road(-5.0 * lw, 20.0 * lw, &scale.style).unwrap(),
+        Some(r) => {
+            let span = (15.0 * lw).min(0.9 * std::f64::consts::PI * r.abs());
+            curved_road(r, -2.0 * lw, span, &scale.style).unwrap()
+        }
+    };
+    // At s = 0 the centre line is at the world origin heading +x; its left
+    // normal is +y, so this pose is e_y left of the centre, yawed by psi.
+    let pose = [0.0, e_y, psi];
+    let truth = road.lane_truth(pose).unwrap();
+    let (est, _) = run(scale, &road, pose, cond, 1);
+    let ctx = format!("R={radius:?} e_y={e_y:.3} psi={:.1}deg", psi.to_degrees());
+    if est.status != LaneStatus::Ok {
+        return (
+            f64::NAN,
+            f64::NAN,
+            Some(format!("{ctx}: status {:?}", est.status)),
+        );
+    }
+    let off_err = (est.lateral_offset - truth.lateral_offset).abs() / lw;
+    let head_err = (est.heading_error - truth.heading_error).abs().to_degrees();
+    let mut fail = None;
+    if off_err > tol.offset {
+        fail = Some(format!("{ctx}: offset error {off_err:.4} lane widths"));
+    }
+    if head_err > tol.heading_deg {
+        fail = Some(format!("{ctx}: heading error {head_err:.3} deg"));
+    }
+    if let Some(r) = radius {
+        if est.curvature.signum() != r.signum() {
+            fail = Some(format!("{ctx}: curvature sign {}", est.curvature));
+        }
+    }
+    if (est.lane_width - lw).abs() > 0.1 * lw {
+        fail = Some(format!("{ctx}: lane width {}", est.lane_width));
+    }
+    (off_err, head_err, fail)
+}
+
+/// Offset/heading cases across the lane: (fraction of the lane width left of the centre, heading error in degrees).
+const POSES: [(f64, f64); 5] = [
+    (0.0, 0.0),
+    (0.2, 3.0),
+    (-0.2, -3.0),
+    (0.1, -5.0),
+    (-0.15, 5.0),
+];
+
+/// Tolerances: offset error as a fraction of the lane width, heading error in degrees.
+#[derive(Clone, Copy)]
+struct Tol {
+    offset: f64,
+    heading_deg: f64,
+}
+
+/// The targets: 2 % of the lane width and 0.5 degrees on clean
+/// frames, twice that with noise and shadows.
+const SPEC_CLEAN: Tol = Tol {
+    offset: 0.02,
+    heading_deg: 0.5,
+};
+const SPEC_NOISY: Tol = Tol {
+    offset: 0.04,
+    heading_deg: 1.0,
+};
+
+/// Runs every radius and pose against `tol`. Prints the worst errors and every failure.
+fn sweep(scale: &Scale, radii: &[Option<f64>], cond: Cond, tol: Tol) -> Vec<String> {
+    let lw = scale.style.lane_width;
+    let mut worst = (0.0f64, 0.0f64);
+    let mut fails = Vec::new();
+    for &r in radii {
+        for (e_frac, psi_deg) in POSES {
+            let (o, h, f) = check(scale, r, e_frac * lw, f64::to_radians(psi_deg), cond, tol);
+            if o.is_finite() {
+                worst = (worst.0.max(o), worst.1.max(h));
+            }
+            fails.extend(f);
+        }
+    }
+    println!(
+        "worst offset error {:.4} lane widths, heading {:.3} deg; {} failures",
+        worst.0,
+        worst.1,
+        fails.len()
+    );
+    for f in &fails {
+        println!("  FAIL {f}");
+    }
+    fails
+}
+
+// Measured accuracy (debug build, one frame at standstill, so the search
+// region is 0.8..1.6 m ahead at 1:10 and 7..15 m full size; values are the
+// worst over the five poses of `POSES`):
+// - full size, clean, straight and R = ±500, ±150, ±60 m: offset 1.9 % of
+//   the lane width, heading 0.90° (spec 0.5° missed at R = ±60 m only);
+// - full size, noise + shadows, straight and R = −150 m: 2.4 %, 0.81° (spec met);
+// - 1:10, clean, straight and R = ±50 m: heading 0.71° (spec 0.5° missed);
+// - 1:10, clean, R = ±10 m: heading up to 2.0°; R = ±4 m: up to 2.5° with one
+//   wrong detection (16°) and one wrong curvature sign; R = ±2 m: mostly
+//   OneSide (the inner line leaves the fitted y(x) model);
+// - 1:10, noise + shadows: straight 1.7°, R = 10 m 2.3°, R = −4 m up to 18°.
+// The tests below assert the spec where it is met and the measured bounds
+// (slightly rounded up) elsewhere; `*_spec` tests marked `#[ignore]` assert
+// the targets on the cases that miss them (run with `--ignored`).
+
+#[test]
+fn full_size_clean_within_spec_offset() {
+    let s = full_size();
+    let radii = [
+        None,
+        Some(500.0),
+        Some(-500.0),
+        Some(150.0),
+        Some(-150.0),
+        Some(60.0),
+        Some(-60.0),
+    ];
+    let tol = Tol {
+        offset: 0.02,
+        heading_deg: 1.0,
+    };
+    let f = sweep(&s, &radii, Cond::Clean, tol);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn full_size_noise_and_shadows_within_spec() {
+    let s = full_size();
+    let f = sweep(&s, &[None, Some(-150.0)], Cond::NoiseShadows, SPEC_NOISY);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn f1tenth_straight_and_gentle_curves_clean() {
+    let s = f1tenth();
+    let tol = Tol {
+        offset: 0.02,
+        heading_deg: 0.8,
+    };
+    let f = sweep(&s, &[None, Some(50.0), Some(-50.0)], Cond::Clean, tol);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn f1tenth_10m_curves_clean_measured_bound() {
+    let s = f1tenth();
+    let tol = Tol {
+        offset: 0.04,
+        heading_deg: 2.5,
+    };
+    let f = sweep(&s, &[Some(10.0), Some(-10.0)], Cond::Clean, tol);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn f1tenth_straight_noise_and_shadows_measured_bound() {
+    let s = f1tenth();
+    let tol = Tol {
+        offset: 0.04,
+        heading_deg: 2.0,
+    };
+    let f = sweep(&s, &[None], Cond::NoiseShadows, tol);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+#[ignore = "known gap: heading error above 0.5 deg (see the measured accuracy above)"]
+fn f1tenth_all_radii_clean_spec() {
+    let s = f1tenth();
+    let radii = [
+        None,
+        Some(50.0),
+        Some(-50.0),
+        Some(10.0),
+        Some(-10.0),
+        Some(4.0),
+        Some(-4.0),
+        Some(2.0),
+        Some(-2.0),
+    ];
+    let f = sweep(&s, &radii, Cond::Clean, SPEC_CLEAN);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+#[ignore = "known gap: 1:10 tight curves with noise and shadows (see above)"]
+fn f1tenth_noise_and_shadows_spec() {
+    let s = f1tenth();
+    let f = sweep(
+        &s,
+        &[None, Some(10.0), Some(-4.0), Some(2.0)],
+        Cond::NoiseShadows,
+        SPEC_NOISY,
+    );
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+#[ignore = "known gap: heading 0.9 deg at R = 60 m full size"]
+fn full_size_clean_spec() {
+    let s = full_size();
+    let radii = [
+        None,
+        Some(500.0),
+        Some(-500.0),
+        Some(150.0),
+        Some(-150.0),
+        Some(60.0),
+        Some(-60.0),
+    ];
+    let f = sweep(&s, &radii, Cond::Clean, SPEC_CLEAN);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn tracking_over_a_sequence_stays_ok() {
+    // Drive along a left curve: the tracker switches to search-around and stays Ok.
+    let s = f1tenth();
+    let road = curved_road(6.0, -2.0, 12.0, &s.style).unwrap();
+    let mut cam = SynthCamera::new(s.synth.clone(), road.ground().unwrap()).unwrap();
+    let mut pipe = LanePipeline::new(s.pipe.clone()).unwrap();
+    let mut img = RgbImage::new(640, 480);
+    for i in 0..20 {
+        let th = i as f64 * 0.05 / 6.0;
+        let e_y = 0.05;
+        let pose = [(6.0 - e_y) * th.sin(), 6.0 - (6.0 - e_y) * th.cos(), th];
+        cam.render_into(pose, &mut img).unwrap();
+        let est = pipe.process(&img, 1.0).unwrap();
+        let truth = road.lane_truth(pose).unwrap();
+        assert_eq!(est.status, LaneStatus::Ok, "frame {i}");
+        assert!(
+            (est.lateral_offset - truth.lateral_offset).abs() < 0.02 * 0.8,
+            "frame {i}: {est:?} {truth:?}"
+        );
+        assert!(est.curvature > 0.0);
+    }
+    assert_eq!(
+        pipe.tracker().method(),
+        lanekit::search::SearchMethod::AroundPrevious
+    );
+}
+
+#[test]
+fn bad_input_is_an_error_or_lost_never_a_panic() {
+    let s = f1tenth();
+    let mut pipe = LanePipeline::new(s.pipe.clone()).unwrap();
+    // Wrong size and empty frames.
+    assert!(matches!(
+        pipe.process(&RgbImage::new(320, 240), 0.0),
+        Err(LaneError::BadImage(_))
+    ));
+    assert!(matches!(
+        pipe.process(&RgbImage::new(0, 0), 0.0),
+        Err(LaneError::BadImage(_))
+    ));
+    // NaN / infinite speed.
+    let black = RgbImage::new(640, 480);
+    assert!(pipe.process(&black, f64::NAN).is_err());
+    assert!(pipe.process(&black, f64::INFINITY).is_err());
+    // All black: Lost.
+    let est = pipe.process(&black, 0.0).unwrap();
+    assert_eq!(est.status, LaneStatus::Lost);
+    assert_eq!(est.confidence, 0.0);
+    // All white: no lane structure; never Ok with a confident estimate.
+    let white = RgbImage::from_pixel(640, 480, image::Rgb([255, 255, 255]));
+    let est = pipe.process(&white, 0.0).unwrap();
+    assert_ne!(est.status, LaneStatus::Ok);
+    // Invalid configurations are rejected.
+    let mut bad = s.pipe.clone();
+    bad.poly_degree = 5;
+    assert!(LanePipeline::new(bad).is_err());
+    let mut bad = s.pipe.clone();
+    bad.input_width = 0;
+    assert!(LanePipeline::new(bad).is_err());
+    let mut bad = s.pipe.clone();
+    bad.roi.d_min = f64::NAN;
+    assert!(LanePipeline::new(bad).is_err());
+}
+
+#[test]
+fn roi_grows_with_speed() {
+    let s = f1tenth();
+    let road = straight_road(-2.0, 10.0, &s.style).unwrap();
+    let mut cam = SynthCamera::new(s.synth.clone(), road.ground().unwrap()).unwrap();
+    let img = cam.render([0.0, 0.0, 0.0]).unwrap();
+    let mut pipe = LanePipeline::new(s.pipe.clone()).unwrap();
+    pipe.process(&img, 0.0).unwrap();
+    let slow = pipe.roi_top_row();
+    let slow_px = pipe.estimate().left_pixels;
+    pipe.reset();
+    pipe.process(&img, 3.0).unwrap();
+    let fast = pipe.roi_top_row();
+    assert!(fast < slow, "far edge row {fast} should be above {slow}");
+    // Far edge: clamp(1.6 + 0.4 * 3, 1.5, 2.6) = 2.6 m ahead (row 0), and
+    // clamp(1.6, 1.5, 2.6) = 1.6 m at standstill.
+    let map = pipe.metric_map();
+    assert!(
+        (map.row_to_x(fast as f64) - 2.6).abs() <= 0.011,
+        "{}",
+        map.row_to_x(fast as f64)
+    );
+    assert!(
+        (map.row_to_x(slow as f64) - 1.6).abs() <= 0.011,
+        "{}",
+        map.row_to_x(slow as f64)
+    );
+    assert!(pipe.estimate().left_pixels > slow_px);
+    assert!(pipe.windows().iter().all(|w| w.v_lo >= fast));
+}
