@@ -57,18 +57,6 @@ fn config(n: usize, sparse: bool, active: bool) -> MpcConfig {
     }
 }
 
-fn vehicle_state(x: &SVector<f64, 7>) -> VehicleState {
-    VehicleState {
-        x: x[st::SX],
-        y: x[st::SY],
-        yaw: x[st::PSI],
-        v: x[st::V] * x[st::BETA].cos(),
-        v_y: x[st::V] * x[st::BETA].sin(),
-        yaw_rate: x[st::YAW_RATE],
-        steer: x[st::DELTA],
-    }
-}
-
 /// Closed loop once; returns the measured states.
 fn record(cfg: &MpcConfig, path: &Path, active: bool) -> Vec<VehicleState> {
     let plant = SingleTrack::new(VehicleParams::f1tenth());
@@ -81,7 +69,7 @@ fn record(cfg: &MpcConfig, path: &Path, active: bool) -> Vec<VehicleState> {
         if active && k > 0 && k % 100 == 0 {
             x[st::SY] += if k % 200 == 0 { -0.3 } else { 0.3 };
         }
-        let vs = vehicle_state(&x);
+        let vs = VehicleState::from_single_track(&x);
         out.push(vs);
         let cmd = mpc.step(&vs, path, DT).unwrap();
         let rate = ((cmd.steer - x[st::DELTA]) / DT).clamp(-3.2, 3.2);

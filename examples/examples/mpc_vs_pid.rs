@@ -42,15 +42,7 @@ fn drive(ctrl: &mut dyn Controller, path: &Path, speed: f64) -> Result<(f64, f64
         sum_ey2 += pose.e_y * pose.e_y;
         sum_r2 += x[st::YAW_RATE] * x[st::YAW_RATE];
         n += 1;
-        let state = VehicleState {
-            x: x[st::SX],
-            y: x[st::SY],
-            yaw: x[st::PSI],
-            v: x[st::V] * x[st::BETA].cos(),
-            v_y: x[st::V] * x[st::BETA].sin(),
-            yaw_rate: x[st::YAW_RATE],
-            steer: x[st::DELTA],
-        };
+        let state = VehicleState::from_single_track(&x);
         let cmd = ctrl.step(&state, path, control_dt)?;
         let target = cmd.speed.unwrap_or(speed);
         for _ in 0..substeps {

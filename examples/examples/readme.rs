@@ -34,7 +34,10 @@ fn main() -> Result<(), Box<dyn Error>> {
     // --- mpc-core ---
     let mut mpc = LateralMpc::new(MpcConfig {
         model: PredictionModel::Dynamic, // or Kinematic { steer_time_constant }
-        discretization: Discretization::Distance { ds: 0.15, v_min: 0.5 }, // metres per stage
+        discretization: Discretization::Distance {
+            ds: 0.15,
+            v_min: 0.5,
+        }, // metres per stage
         formulation: Formulation::Sparse, // default: Condensed (faster)
         horizon: 20,
         v_ref: 2.0,
@@ -49,7 +52,11 @@ fn main() -> Result<(), Box<dyn Error>> {
     let d = mpc.diagnostics(); // status, iterations, predicted e_y ...
 
     println!("ST state after one step: {:?}", x.as_slice());
-    println!("A_d[0][1] = {:.6}, B_d[1][0] = {:.6}", ad[(0, 1)], bd[(1, 0)]);
+    println!(
+        "A_d[0][1] = {:.6}, B_d[1][0] = {:.6}",
+        ad[(0, 1)],
+        bd[(1, 0)]
+    );
     println!(
         "Frenet pose: s = {:.3} m, e_y = {:.3} m, e_psi = {:.3} rad",
         pose.s, pose.e_y, pose.e_psi

@@ -26,6 +26,24 @@ pub struct VehicleState {
 }
 
 impl VehicleState {
+    /// The state a controller sees of a CommonRoad single-track plant
+    /// (`vehicle_models::models::SingleTrack`, state
+    /// `[s_x, s_y, δ, v, ψ, ψ̇, β]` at the CoG): position and yaw as they are,
+    /// `v = v_ST cos β` forward and `v_y = v_ST sin β` left in the vehicle
+    /// frame, the yaw rate and the actual steering angle.
+    pub fn from_single_track(x: &nalgebra::SVector<f64, 7>) -> Self {
+        use vehicle_models::models::st;
+        Self {
+            x: x[st::SX],
+            y: x[st::SY],
+            yaw: x[st::PSI],
+            v: x[st::V] * x[st::BETA].cos(),
+            v_y: x[st::V] * x[st::BETA].sin(),
+            yaw_rate: x[st::YAW_RATE],
+            steer: x[st::DELTA],
+        }
+    }
+
     /// `true` when every field is finite.
     pub fn is_finite(&self) -> bool {
         [

@@ -55,15 +55,7 @@ fn simulate(
     let sub = 4;
     let h = dt / sub as f64;
     for _ in 0..steps {
-        let vs = VehicleState {
-            x: x[st::SX],
-            y: x[st::SY],
-            yaw: x[st::PSI],
-            v: x[st::V] * x[st::BETA].cos(),
-            v_y: x[st::V] * x[st::BETA].sin(),
-            yaw_rate: x[st::YAW_RATE],
-            steer: x[st::DELTA],
-        };
+        let vs = VehicleState::from_single_track(&x);
         let cmd = ctrl.step(&vs, path, dt).unwrap();
         let d = ctrl.diagnostics();
         tr.e_y.push(d.e_y);

@@ -258,15 +258,7 @@ fn run_delay(comp: usize, delay: usize, steps: usize) -> Vec<f64> {
     x[st::V] = 3.0;
     let mut ey = vec![];
     for _ in 0..steps {
-        let vs = VehicleState {
-            x: x[st::SX],
-            y: x[st::SY],
-            yaw: x[st::PSI],
-            v: x[st::V] * x[st::BETA].cos(),
-            v_y: x[st::V] * x[st::BETA].sin(),
-            yaw_rate: x[st::YAW_RATE],
-            steer: x[st::DELTA],
-        };
+        let vs = VehicleState::from_single_track(&x);
         let cmd = mpc.step(&vs, &path, dt).unwrap();
         ey.push(mpc.diagnostics().e_y);
         let before = act.angle();
@@ -392,15 +384,7 @@ fn both_discretizations_converge_across_speeds() {
             let mut out = vec![];
             let dt = 0.02;
             for _ in 0..500 {
-                let vs = VehicleState {
-                    x: x[st::SX],
-                    y: x[st::SY],
-                    yaw: x[st::PSI],
-                    v: x[st::V] * x[st::BETA].cos(),
-                    v_y: x[st::V] * x[st::BETA].sin(),
-                    yaw_rate: x[st::YAW_RATE],
-                    steer: x[st::DELTA],
-                };
+                let vs = VehicleState::from_single_track(&x);
                 let cmd = mpc.step(&vs, &path, dt).unwrap();
                 out.push(mpc.diagnostics().e_y);
                 let rate = ((cmd.steer - x[st::DELTA]) / dt).clamp(-3.2, 3.2);

@@ -21,7 +21,7 @@ use mpc_core::{Controller, MpcError, SolveStatus, VehicleState};
 use nalgebra::SVector;
 use vehicle_models::actuators::{SteeringActuator, SteeringConfig};
 use vehicle_models::integrate::rk4_step;
-use vehicle_models::models::st::{BETA, DELTA, PSI, SX, SY, V, YAW_RATE};
+use vehicle_models::models::st::{DELTA, PSI, SX, SY, V, YAW_RATE};
 use vehicle_models::models::SingleTrack;
 use vehicle_models::{Path, VehicleParams};
 
@@ -167,19 +167,6 @@ impl SimResult {
     }
 }
 
-/// The controller's view of the plant state.
-pub fn vehicle_state(x: &SVector<f64, 7>) -> VehicleState {
-    VehicleState {
-        x: x[SX],
-        y: x[SY],
-        yaw: x[PSI],
-        v: x[V] * x[BETA].cos(),
-        v_y: x[V] * x[BETA].sin(),
-        yaw_rate: x[YAW_RATE],
-        steer: x[DELTA],
-    }
-}
-
 /// Runs `ctrl` on `sc` with settings `cfg`. Controller errors are returned;
 /// a non-finite plant state gives `MpcError::NonFinite("plant state")`.
 pub fn run(
@@ -197,7 +184,7 @@ pub fn run(
     let mut r = SimResult::default();
     let mut s_hint: Option<f64> = None;
     for k in 0..n_steps {
-        let st = vehicle_state(&x);
+        let st = VehicleState::from_single_track(&x);
         let pose = sc.path.project(st.x, st.y, st.yaw, s_hint)?;
         s_hint = Some(pose.s);
         let cmd = ctrl.step(&st, &sc.path, dt_c)?;
