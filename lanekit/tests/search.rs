@@ -469,3 +469,37 @@ fn tracker_infers_a_lost_side_and_reports_lost_on_empty_frames() {
     )
     .is_err());
 }
+
+#[test]
+fn parallel_fit_recovers_shared_shape_and_offsets() {
+    let (w, h) = (400u32, 300u32);
+    let shape = |v: f64| 0.2 * v - 3e-4 * v * v;
+    let mut img = GrayImage::new(w, h);
+    draw_line(&mut img, |v| 100.0 + shape(v), 5.0, 0, h);
+    // The right line is only seen over the lower third (as near the edge of the view).
+    draw_line(&mut img, |v| 260.0 + shape(v), 5.0, 200, h);
+    let mut left = Vec::new();
+    let mut right = Vec::new();
+    for v in 0..h {
+        for u in 0..w {
+            if img.get_pixel(u, v).0[0] != 0 {
+                if u < 180 {
+                    left.push([u, v])
+                } else {
+                    right.push([u, v])
+                }
+            }
+        }
+    }
+    let (pl, pr, rms) = fit_parallel_pixels(&left, &right, 2).unwrap();
+    assert!(rms < 2.0, "rms {rms}");
+    for v in (0..h).step_by(25) {
+        let v = v as f64;
+        assert!((pl.eval(v) - 100.0 - shape(v)).abs() < 0.5, "left at {v}");
+        assert!((pr.eval(v) - 260.0 - shape(v)).abs() < 0.5, "right at {v}");
+    }
+    assert_eq!(pl.coeffs[1], pr.coeffs[1]);
+    assert_eq!(pl.coeffs[2], pr.coeffs[2]);
+    assert!(fit_parallel_pixels(&left, &[], 2).is_err());
+    assert!(fit_parallel_pixels(&left, &right, 0).is_err());
+}
