@@ -464,3 +464,31 @@ fn roi_grows_with_speed() {
     assert!(pipe.estimate().left_pixels > slow_px);
     assert!(pipe.windows().iter().all(|w| w.v_lo >= fast));
 }
+
+fn monosim() -> Scale {
+    Scale {
+        synth: SynthConfig::monosim(),
+        pipe: PipelineConfig::monosim(),
+        style: RoadStyle::monosim(),
+    }
+}
+
+#[test]
+fn monosim_preset_straight_within_spec() {
+    // The original authors' simulator camera and painting (white lines at
+    // +-0.5 m on black) with PipelineConfig::monosim().
+    let f = sweep(&monosim(), &[None], Cond::Clean, SPEC_CLEAN);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+#[ignore = "known gap: monosim R = 20 m: heading up to 3.5 deg, two OneSide (the bird's-eye starts 2.6 m ahead)"]
+fn monosim_preset_curves_spec() {
+    let f = sweep(
+        &monosim(),
+        &[Some(20.0), Some(-20.0)],
+        Cond::Clean,
+        SPEC_CLEAN,
+    );
+    assert!(f.is_empty(), "{f:#?}");
+}
