@@ -173,36 +173,38 @@ fn marker_appears_where_the_projection_says_pinhole_and_distorted() {
 #[test]
 fn line_edges_match_the_projection_in_each_row() {
     for cfg in [rgb_cfg(), distorted_cfg()] {
-        let road = straight_road(
-            -1.0,
-            40.0,
-            &RoadStyle {
+        let mut checked = 0;
+        // A 0.8 m lane (lines leave the view below row ~220) and a 0.3 m one.
+        for lane_width in [0.8, 0.3] {
+            let style = RoadStyle {
+                lane_width,
                 asphalt_gray: ASPHALT as u8,
                 noise_amplitude: 0,
                 ..RoadStyle::f1tenth()
-            },
-        )
-        .unwrap();
-        let mut cam = SynthCamera::new(cfg.clone(), road.ground().unwrap()).unwrap();
-        let img = cam.render([0.0, 0.0, 0.0]).unwrap();
-        let hw = road.style().marking_width / 2.0;
-        for v in [200u32, 260, 320, 380, 440] {
-            for yc in [0.4, -0.4] {
-                let ul = row_crossing(&cfg, [0.0; 3], [0.0, yc + hw], [1.0, 0.0], f64::from(v));
-                let ur = row_crossing(&cfg, [0.0; 3], [0.0, yc - hw], [1.0, 0.0], f64::from(v));
-                let c = 0.5 * (ul + ur);
-                if !(5.0..634.0).contains(&c) {
-                    continue;
+            };
+            let road = straight_road(-1.0, 40.0, &style).unwrap();
+            let mut cam = SynthCamera::new(cfg.clone(), road.ground().unwrap()).unwrap();
+            let img = cam.render([0.0, 0.0, 0.0]).unwrap();
+            let hw = style.marking_width / 2.0;
+            for v in (130u32..480).step_by(25) {
+                for yc in [lane_width / 2.0, -lane_width / 2.0] {
+                    let ul = row_crossing(&cfg, [0.0; 3], [0.0, yc + hw], [1.0, 0.0], f64::from(v));
+                    let ur = row_crossing(&cfg, [0.0; 3], [0.0, yc - hw], [1.0, 0.0], f64::from(v));
+                    if ul < 5.0 || ur > 634.0 {
+                        continue;
+                    }
+                    let (s, m) = row_blob(&img, v, (ul - 4.0) as u32, (ur + 4.0) as u32);
+                    let (left, right) = (m - s / 2.0, m + s / 2.0);
+                    assert!(
+                        (left - ul).abs() < 0.1 && (right - ur).abs() < 0.1,
+                        "row {v}, line {yc}: edges measured ({left:.3}, {right:.3}) vs projected ({ul:.3}, {ur:.3}), distortion {:?}",
+                        cfg.camera.distortion
+                    );
+                    checked += 1;
                 }
-                let (s, m) = row_blob(&img, v, (ul - 4.0) as u32, (ur + 4.0) as u32);
-                let (left, right) = (m - s / 2.0, m + s / 2.0);
-                assert!(
-                    (left - ul).abs() < 0.2 && (right - ur).abs() < 0.2,
-                    "row {v}, line {yc}: edges measured ({left:.3}, {right:.3}) vs projected ({ul:.3}, {ur:.3}), distortion {:?}",
-                    cfg.camera.distortion
-                );
             }
         }
+        assert!(checked >= 20, "only {checked} edge pairs checked");
     }
 }
 
