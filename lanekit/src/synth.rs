@@ -18,6 +18,13 @@
 //!   counter-clockwise from the world x axis) and shades it; it allocates
 //!   nothing.
 //!
+//! Cost (`benches/benches/synth.rs`, 640 × 480, one thread, measured on a
+//! shared 2-core machine under load, so upper bounds): about 10 ms per frame
+//! for a flat curved F1TENTH road, 20 ms with the asphalt noise texture,
+//! 23 ms adding sensor noise, 26 ms with a dashed centre line and a shadow,
+//! 10–16 ms for the monosim texture; building the table takes about 30 ms.
+//! With the `rayon` feature rows are rendered in parallel.
+//!
 //! Worlds ([`Ground`]):
 //! - [`Ground::Procedural`]: asphalt of a base grey with a two-octave value
 //!   noise texture, lane markings as world polylines with a width ([`Marking`]:
