@@ -1718,16 +1718,31 @@ impl Road {
             let dir = [(w[1][0] - w[0][0]) / len, (w[1][1] - w[0][1]) / len];
             let kappa = 0.5 * (self.curvature[i] + self.curvature[i + 1]);
             let d = [p[0] - w[0][0], p[1] - w[0][1]];
-            let t = (d[0] * dir[0] + d[1] * dir[1]).clamp(0.0, len);
-            // Closest point on the bent segment (the curve the renderer draws).
-            let b = bend(kappa, len, t);
-            let q = [
-                w[0][0] + t * dir[0] - b * dir[1],
-                w[0][1] + t * dir[1] + b * dir[0],
-            ];
+            let mut t = (d[0] * dir[0] + d[1] * dir[1]).clamp(0.0, len);
+            // Closest point on the bent segment (the curve the renderer draws):
+            // Newton steps on the foot of the perpendicular from p.
+            let point = |t: f64| {
+                let b = bend(kappa, len, t);
+                [
+                    w[0][0] + t * dir[0] - b * dir[1],
+                    w[0][1] + t * dir[1] + b * dir[0],
+                ]
+            };
+            for _ in 0..3 {
+                let q = point(t);
+                let slope = -0.5 * kappa * (len - 2.0 * t);
+                let tan = [dir[0] - slope * dir[1], dir[1] + slope * dir[0]];
+                let step =
+                    ((p[0] - q[0]) * tan[0] + (p[1] - q[1]) * tan[1]) / (1.0 + slope * slope);
+                t = (t + step).clamp(0.0, len);
+            }
+            let q = point(t);
             let e = dist(p, q);
             if best.as_ref().is_none_or(|(be, _)| e < *be) {
-                let lat = dir[0] * d[1] - dir[1] * d[0] - b;
+                let slope = -0.5 * kappa * (len - 2.0 * t);
+                let tan = [dir[0] - slope * dir[1], dir[1] + slope * dir[0]];
+                let e_vec = [p[0] - q[0], p[1] - q[1]];
+                let lat = (tan[0] * e_vec[1] - tan[1] * e_vec[0]) / (1.0 + slope * slope).sqrt();
                 let f = t / len;
                 let k = self.curvature[i] * (1.0 - f) + self.curvature[i + 1] * f;
                 let heading = dir[1].atan2(dir[0]) + bend_slope(kappa, len, t);

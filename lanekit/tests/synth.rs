@@ -808,8 +808,8 @@ fn road_builders_offset_lines_and_lane_truth() {
         let pose = [c[0] + 0.1 * n[0], c[1] + 0.1 * n[1], th + 0.05];
         let t = road.lane_truth(pose).unwrap();
         assert!((t.s - 3.0).abs() < 0.02, "{t:?}");
-        assert!((t.lateral_offset - 0.1).abs() < 1e-3, "{t:?}");
-        assert!((t.heading_error - 0.05).abs() < 1e-2, "{t:?}");
+        assert!((t.lateral_offset - 0.1).abs() < 1e-5, "{t:?}");
+        assert!((t.heading_error - 0.05).abs() < 1e-4, "{t:?}");
         assert!((t.curvature - 1.0 / radius).abs() < 1e-12);
     }
     // Generic offset: every offset segment parallel at exactly |d|.
@@ -844,7 +844,7 @@ fn road_builders_offset_lines_and_lane_truth() {
     assert!(
         (t.curvature - 0.1).abs() < 1e-3
             && t.lateral_offset.abs() < 1e-3
-            && t.heading_error.abs() < 0.02,
+            && t.heading_error.abs() < 1e-3,
         "{t:?}"
     );
     assert_eq!(lane_world(&circle, &style).unwrap(), road.ground().unwrap());
