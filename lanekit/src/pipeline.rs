@@ -23,13 +23,13 @@
 
 use image::{GrayImage, Rgb, RgbImage};
 
-use crate::camera::CameraModel;
 use crate::color::ColorChannel;
 use crate::filter::{FilterScratch, ThresholdConfig};
-use crate::geometry::{perspective_transform, BirdsEyeGrid, CameraMount};
+use crate::geometry::{perspective_transform, BirdsEyeGrid};
 use crate::search::{
     LaneEstimate, LaneTracker, MetricMap, RoiConfig, Side, TrackerConfig, Window, WindowConfig,
 };
+use crate::synth::SynthConfig;
 use crate::warp::{BirdsEye, GeometryChain, RemapTable};
 use crate::{ChannelOrder, LaneError};
 
@@ -95,21 +95,6 @@ impl Default for PipelineConfig {
     }
 }
 
-fn pinhole(width: u32, height: u32, f: f64, cx: f64, cy: f64) -> CameraModel {
-    CameraModel {
-        intrinsics: crate::camera::CameraIntrinsics {
-            fx: f,
-            fy: f,
-            cx,
-            cy,
-            skew: 0.0,
-            width,
-            height,
-        },
-        distortion: crate::camera::Distortion::default(),
-    }
-}
-
 impl PipelineConfig {
     /// The 1:10 synthetic car of [`crate::synth::SynthConfig::f1tenth_default`]:
     /// 640x480 pinhole, fx = fy = 380, cx = 320, cy = 240, camera 0.15 m high,
@@ -131,6 +116,7 @@ impl PipelineConfig {
             y_right: -1.0,
             px_per_m: 100.0,
         };
+        let synth = SynthConfig::f1tenth_default();
         Self {
             input_width: 640,
             input_height: 480,
@@ -138,16 +124,10 @@ impl PipelineConfig {
                 resize: None,
                 rotate_deg: 0.0,
                 undistort: None,
+                // The camera the synthetic f1tenth frames are rendered with.
                 birds_eye: BirdsEye::Mount {
-                    camera: pinhole(640, 480, 380.0, 320.0, 240.0),
-                    mount: CameraMount {
-                        x: 0.10,
-                        y: 0.0,
-                        height: 0.15,
-                        roll: 0.0,
-                        pitch: 20f64.to_radians(),
-                        yaw: 0.0,
-                    },
+                    camera: synth.camera,
+                    mount: synth.mount,
                     grid,
                 },
             },
@@ -207,6 +187,7 @@ impl PipelineConfig {
             y_right: -1.5,
             px_per_m: 80.0,
         };
+        let synth = SynthConfig::monosim();
         Self {
             input_width: 640,
             input_height: 480,
@@ -214,16 +195,10 @@ impl PipelineConfig {
                 resize: None,
                 rotate_deg: 0.0,
                 undistort: None,
+                // The monosim camera (data/monosim/README.md), as lanekit::synth renders it.
                 birds_eye: BirdsEye::Mount {
-                    camera: pinhole(640, 480, 400.0, 320.0, 240.0),
-                    mount: CameraMount {
-                        x: 2.0,
-                        y: 0.0,
-                        height: 0.83,
-                        roll: 0.0,
-                        pitch: 30f64.to_radians(),
-                        yaw: 0.0,
-                    },
+                    camera: synth.camera,
+                    mount: synth.mount,
                     grid,
                 },
             },
