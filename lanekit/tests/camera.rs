@@ -5,27 +5,10 @@
 use lanekit::camera::{CameraInfo, CameraIntrinsics, CameraModel, Distortion};
 use lanekit::LaneError;
 
+mod common;
+
 fn strong_cam() -> CameraModel {
-    CameraModel::new(
-        CameraIntrinsics {
-            fx: 1156.94,
-            fy: 1152.13,
-            cx: 665.95,
-            cy: 388.79,
-            skew: 0.0,
-            width: 1280,
-            height: 720,
-        },
-        // The Udacity "Advanced Lane Lines" calibration (a strong barrel lens).
-        Distortion {
-            k1: -0.2376,
-            k2: -0.0854,
-            p1: -0.00079,
-            p2: -0.000116,
-            k3: 0.1057,
-        },
-    )
-    .unwrap()
+    common::udacity_camera()
 }
 
 #[test]

@@ -12,6 +12,8 @@ use lanekit::warp::{
     GeometryChain, RemapTable,
 };
 use lanekit::LaneError;
+
+mod common;
 use nalgebra::{Matrix3, Vector3};
 use serde_json::Value;
 
@@ -290,27 +292,7 @@ fn remap_identity_and_shifts_are_exact() {
 }
 
 fn udacity_camera_640() -> CameraModel {
-    CameraModel::new(
-        CameraIntrinsics {
-            fx: 1156.94,
-            fy: 1152.13,
-            cx: 665.95,
-            cy: 388.79,
-            skew: 0.0,
-            width: 1280,
-            height: 720,
-        },
-        Distortion {
-            k1: -0.2376,
-            k2: -0.0854,
-            p1: -0.00079,
-            p2: -0.000116,
-            k3: 0.1057,
-        },
-    )
-    .unwrap()
-    .scaled(640, 480)
-    .unwrap()
+    common::udacity_camera().scaled(640, 480).unwrap()
 }
 
 fn udacity_homography_chain() -> GeometryChain {
