@@ -1,13 +1,26 @@
-//! Closed-loop lane-keeping testbed.
+//! Closed-loop lane-keeping testbed: a simulated car on a road, seen by a
+//! simulated camera, driven by any `mpc-core` controller, measured the way
+//! the seed measured it.
 //!
-//! Not implemented yet: scenarios, the closed loop, metrics and reports are
-//! tracked in the project's `testbed` issue.
+//! - [`scenario`]: roads, speed profiles, initial states, scenario files;
+//! - [`controllers`]: the controllers by name, with their tuning;
+//! - [`perception`]: ground truth (with noise and latency) or the camera in the loop;
+//! - [`sim`]: the closed loop (CommonRoad single-track plant, actuators);
+//! - [`record`]: the recorded time series;
+//! - [`metrics`]: lateral RMSE, yaw-rate smoothness and the rest of the summary;
+//! - [`report`]: markdown, JSON and CSV output;
+//! - [`plot`]: PNG figures;
+//! - [`experiment`]: compare, sweep and the seed experiment.
 
-/// Errors returned by `testbed`.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[non_exhaustive]
-pub enum TestbedError {
-    /// The requested feature is not implemented yet.
-    #[error("not implemented yet: {0}")]
-    NotImplemented(&'static str),
-}
+pub mod controllers;
+mod error;
+pub mod experiment;
+pub mod metrics;
+pub mod perception;
+pub mod plot;
+pub mod record;
+pub mod report;
+pub mod scenario;
+pub mod sim;
+
+pub use error::TestbedError;

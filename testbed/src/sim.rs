@@ -1,0 +1,443 @@
+//! The closed loop: a CommonRoad single-track plant behind a steering
+//! actuator, a perception, and a controller.
+//!
+//! Plant: `vehicle_models::models::SingleTrack` (state
+//! `[s_x, s_y, δ, v, ψ, ψ̇, β]` at the CoG, inputs steering rate and
+//! acceleration) with the scenario's car parameters, integrated by RK4 at
+//! `ceil(plant_rate_hz / control_rate_hz)` steps per control period. The
+//! controller's steering angle is held over the period and goes through a
+//! `SteeringActuator` (delay, first-order lag, rate and angle limits from the
+//! car's parameters) each plant step; the actuator's new angle gives the
+//! plant's steering-rate input. Longitudinal: a P loop `a = speed_kp (v* − v)`
+//! clamped to ±`accel_limit`, with `v*` the scenario's speed profile at the
+//! car's arc length (or the `speed` override); with
+//! [`SpeedSource::Controller`] the controller's own speed command is used
+//! where it gives one. The default keeps the speed the same for every
+//! controller so that lateral metrics compare like with like.
+//!
+//! Each control period: record the row (true errors by projecting the CoG on
+//! the scenario's centre line), update the perception, run the controller
+//! (its wall-clock time is recorded), then integrate the plant. The run ends at
+//! the scenario's duration, at the end of an open road (arc length within
+//! `end_margin_lane_widths` lane widths of the end), or early when the car
+//! leaves the road (|e_y| > one lane width), the controller errors or the
+//! state becomes non-finite; the last three leave `completed = false`.
+//!
+//! Determinism: the noise, frame drops and the renderer's sensor noise are
+//! drawn from generators seeded by [`SimConfig::seed`]; everything but the
+//! wall-clock columns is identical for equal seeds.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use image::RgbImage;
+use lanekit::pipeline::LanePipeline;
+use lanekit::search::LaneStatus;
+use lanekit::synth::SynthCamera;
+use mpc_core::{Command, Controller, VehicleState};
+use nalgebra::SVector;
+use rand::rngs::StdRng;
+use rand::{Rng, SeedableRng};
+use rand_distr::{Distribution, Normal};
+use vehicle_models::actuators::{SteeringActuator, SteeringConfig};
+use vehicle_models::integrate::rk4_step;
+use vehicle_models::models::st::{DELTA, PSI, SX, SY, V, YAW_RATE};
+use vehicle_models::models::SingleTrack;
+use vehicle_models::Path;
+
+use crate::controllers::{self, ControllerKind};
+use crate::perception::{CameraConfig, PerceptionConfig, TruthConfig};
+use crate::record::{LaneState, Run, TimeSeries};
+use crate::scenario::Scenario;
+use crate::TestbedError;
+
+/// Where the longitudinal speed target comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SpeedSource {
+    /// The scenario's speed profile (or the `speed` override) for every controller.
+    #[default]
+    Scenario,
+    /// The controller's `Command::speed`/`accel` where it gives one, else the scenario's.
+    Controller,
+}
+
+/// Closed-loop settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimConfig {
+    /// What the controller sees.
+    pub perception: PerceptionConfig,
+    /// Controller rate, Hz (> 0).
+    pub control_rate_hz: f64,
+    /// Plant integration rate, Hz (≥ 100 and ≥ the control rate).
+    pub plant_rate_hz: f64,
+    /// Seed of every random draw.
+    pub seed: u64,
+    /// Constant speed overriding the scenario's profile, m/s (> 0).
+    pub speed: Option<f64>,
+    /// Duration overriding the scenario's, s (> 0).
+    pub duration_s: Option<f64>,
+    /// Longitudinal P gain, 1/s (> 0).
+    pub speed_kp: f64,
+    /// Acceleration clamp, m/s² (> 0).
+    pub accel_limit: f64,
+    /// Source of the speed target.
+    pub speed_source: SpeedSource,
+    /// Open roads end this many lane widths before the centre line's end (≥ 0).
+    pub end_margin_lane_widths: f64,
+}
+
+impl Default for SimConfig {
+    /// Camera in the loop, 30 Hz control, 180 Hz plant, seed 0, the
+    /// scenario's speed and duration, `speed_kp` 2 1/s, ±3 m/s², end margin 6
+    /// lane widths.
+    fn default() -> Self {
+        Self {
+            perception: PerceptionConfig::default(),
+            control_rate_hz: 30.0,
+            plant_rate_hz: 180.0,
+            seed: 0,
+            speed: None,
+            duration_s: None,
+            speed_kp: 2.0,
+            accel_limit: 3.0,
+            speed_source: SpeedSource::Scenario,
+            end_margin_lane_widths: 6.0,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Checks every field's documented range and the perception.
+    pub fn validate(&self) -> Result<(), TestbedError> {
+        let pos = |name: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err(TestbedError::config(format!(
+                    "{name} must be finite and > 0, got {v}"
+                )))
+            }
+        };
+        pos("control_rate_hz", self.control_rate_hz)?;
+        pos("plant_rate_hz", self.plant_rate_hz)?;
+        if self.plant_rate_hz < 100.0 || self.plant_rate_hz < self.control_rate_hz {
+            return Err(TestbedError::config(format!(
+                "plant_rate_hz must be ≥ 100 and ≥ control_rate_hz, got {}",
+                self.plant_rate_hz
+            )));
+        }
+        if let Some(v) = self.speed {
+            pos("speed", v)?;
+        }
+        if let Some(d) = self.duration_s {
+            pos("duration_s", d)?;
+        }
+        pos("speed_kp", self.speed_kp)?;
+        pos("accel_limit", self.accel_limit)?;
+        if !(self.end_margin_lane_widths.is_finite() && self.end_margin_lane_widths >= 0.0) {
+            return Err(TestbedError::config(format!(
+                "end_margin_lane_widths must be finite and ≥ 0, got {}",
+                self.end_margin_lane_widths
+            )));
+        }
+        self.perception.validate()
+    }
+
+    /// The nominal speed of a run of `scenario` with this config, m/s.
+    pub fn nominal_speed(&self, scenario: &Scenario) -> f64 {
+        self.speed.unwrap_or_else(|| scenario.speed.nominal())
+    }
+}
+
+/// Runs `scenario` with the tuned controller `kind` (see [`controllers::build`]).
+pub fn run(
+    scenario: &Scenario,
+    kind: ControllerKind,
+    cfg: &SimConfig,
+) -> Result<Run, TestbedError> {
+    let v_nom = cfg.nominal_speed(scenario);
+    let mut ctrl = controllers::build(kind, &scenario.vehicle(), v_nom, 1.0 / cfg.control_rate_hz)?;
+    let mut r = run_with(scenario, ctrl.as_mut(), cfg)?;
+    r.controller = kind.name().to_string();
+    Ok(r)
+}
+
+/// State of the camera perception between control periods.
+struct Camera {
+    cam: SynthCamera,
+    pipe: LanePipeline,
+    frame: RgbImage,
+    period: f64,
+    next_frame_t: f64,
+    latency: f64,
+    drop_p: f64,
+    range: (f64, f64),
+    samples: Vec<[f64; 4]>,
+    /// Detections waiting for their latency: (time they reach the controller, status, world points).
+    pending: VecDeque<(f64, LaneStatus, Vec<[f64; 2]>)>,
+    /// Recycled point buffers.
+    spare: Vec<Vec<[f64; 2]>>,
+}
+
+impl Camera {
+    fn new(c: &CameraConfig, scenario: &Scenario, seed: u64) -> Result<Self, TestbedError> {
+        let mut synth = c.synth_for(scenario.scale);
+        synth.seed = seed;
+        let ground = scenario.road()?.ground()?;
+        let cam = SynthCamera::new(synth, ground)?;
+        let pipe = LanePipeline::new(c.pipeline_for(scenario.scale))?;
+        let frame = RgbImage::new(cam.width(), cam.height());
+        let lw = scenario.road.lane_width;
+        let range = c.reference_range_m.unwrap_or((-0.5 * lw, 6.0 * lw));
+        let n = c.reference_points;
+        Ok(Self {
+            cam,
+            pipe,
+            frame,
+            period: 1.0 / c.rate_hz,
+            next_frame_t: 0.0,
+            latency: c.latency_s,
+            drop_p: c.drop_probability,
+            range,
+            samples: vec![[0.0; 4]; n],
+            pending: VecDeque::with_capacity(8),
+            spare: (0..8).map(|_| Vec::with_capacity(n)).collect(),
+        })
+    }
+}
+
+/// Rear-axle pose `[x, y, yaw]` of a CoG state with rear distance `l_r`.
+fn rear_axle_pose(x: &SVector<f64, 7>, l_r: f64) -> [f64; 3] {
+    let yaw = x[PSI];
+    [x[SX] - l_r * yaw.cos(), x[SY] - l_r * yaw.sin(), yaw]
+}
+
+/// Initial ST state of `scenario` on `path` at speed `v0`.
+fn initial_state(scenario: &Scenario, path: &Path, v0: f64, wheelbase: f64) -> SVector<f64, 7> {
+    let i = &scenario.initial;
+    let p = path.sample(i.s);
+    let (sn, cn) = p.heading.sin_cos();
+    let mut x = SVector::<f64, 7>::zeros();
+    x[SX] = p.x - sn * i.e_y;
+    x[SY] = p.y + cn * i.e_y;
+    x[PSI] = p.heading + i.e_psi;
+    x[V] = i.v.unwrap_or(v0);
+    x[YAW_RATE] = x[V] * p.curvature;
+    x[DELTA] = (wheelbase * p.curvature).atan();
+    x
+}
+
+/// Runs `scenario` with an already built controller. The returned
+/// [`Run::controller`] is the controller's [`Controller::name`].
+pub fn run_with(
+    scenario: &Scenario,
+    ctrl: &mut dyn Controller,
+    cfg: &SimConfig,
+) -> Result<Run, TestbedError> {
+    cfg.validate()?;
+    scenario.validate()?;
+    let params = scenario.vehicle();
+    let plant = SingleTrack::try_new(params)?;
+    let mut act = SteeringActuator::new(SteeringConfig::from_params(&params))?;
+    let path = scenario.path()?;
+    let lw = scenario.road.lane_width;
+    let v_nom = cfg.nominal_speed(scenario);
+    let speed_at = |s: f64| cfg.speed.unwrap_or_else(|| scenario.speed.at(s));
+    let dt = 1.0 / cfg.control_rate_hz;
+    let substeps = (cfg.plant_rate_hz / cfg.control_rate_hz - 1e-9).ceil().max(1.0) as usize;
+    let h = dt / substeps as f64;
+    let duration = cfg.duration_s.unwrap_or(scenario.duration_s);
+    let n_steps = (duration / dt).round() as usize;
+    let end_s = path.length() - cfg.end_margin_lane_widths * lw;
+
+    let mut rng = StdRng::seed_from_u64(cfg.seed);
+    let mut x = initial_state(scenario, &path, speed_at(scenario.initial.s), params.wheelbase());
+    act.reset(x[DELTA]);
+    ctrl.reset();
+
+    // Perception state.
+    let truth_cfg: Option<TruthConfig> = match &cfg.perception {
+        PerceptionConfig::Truth(t) => Some(*t),
+        PerceptionConfig::Camera(_) => None,
+    };
+    let mut camera = match &cfg.perception {
+        PerceptionConfig::Camera(c) => Some(Camera::new(c, scenario, cfg.seed)?),
+        PerceptionConfig::Truth(_) => None,
+    };
+    let normal = |sd: f64| Normal::new(0.0, sd.max(0.0)).ok();
+    let (n_ey, n_psi) = truth_cfg
+        .map(|t| (normal(t.noise_e_y_std_m), normal(t.noise_e_psi_std_rad)))
+        .unwrap_or((None, None));
+    let delay_steps = truth_cfg.map_or(0, |t| (t.latency_s / dt).round() as usize);
+    let mut history: VecDeque<SVector<f64, 7>> = VecDeque::with_capacity(delay_steps + 1);
+    // The camera's reference path (world frame), once a detection arrived.
+    let mut cam_path: Option<Path> = None;
+
+    let mut ts = TimeSeries::default();
+    ts.reserve(n_steps + 1);
+    let mut s_hint: Option<f64> = None;
+    let mut completed = true;
+    let mut abort_reason = None;
+    let mut cmd = Command::default();
+    for k in 0..n_steps {
+        let t = k as f64 * dt;
+        let pose = path.project(x[SX], x[SY], x[PSI], s_hint)?;
+        s_hint = Some(pose.s);
+        if !scenario.closed && pose.s >= end_s {
+            break;
+        }
+        // Perception.
+        let mut lane = LaneState::Truth;
+        let mut perception_us = f64::NAN;
+        let state_true = VehicleState::from_single_track(&x);
+        let mut state = state_true;
+        let path_for_ctrl: Option<&Path> = if let Some(cam) = camera.as_mut() {
+            lane = LaneState::NoFrame;
+            if t + 1e-9 >= cam.next_frame_t {
+                cam.next_frame_t += cam.period;
+                let dropped = cam.drop_p > 0.0 && rng.random::<f64>() < cam.drop_p;
+                if !dropped {
+                    let p_ra = rear_axle_pose(&x, params.l_r);
+                    cam.cam.render_into(p_ra, &mut cam.frame)?;
+                    let t0 = Instant::now();
+                    let est = cam.pipe.process(&cam.frame, state_true.v)?;
+                    perception_us = t0.elapsed().as_secs_f64() * 1e6;
+                    let mut pts = cam.spare.pop().unwrap_or_default();
+                    pts.clear();
+                    if est.status != LaneStatus::Lost {
+                        let n = cam.samples.len();
+                        let dx = (cam.range.1 - cam.range.0) / (n - 1) as f64;
+                        let m = est.sample_center(cam.range.0, dx, &mut cam.samples);
+                        let (sn, cn) = p_ra[2].sin_cos();
+                        pts.extend(cam.samples[..m].iter().map(|q| {
+                            [p_ra[0] + cn * q[0] - sn * q[1], p_ra[1] + sn * q[0] + cn * q[1]]
+                        }));
+                    }
+                    cam.pending.push_back((t + cam.latency, est.status, pts));
+                }
+            }
+            while cam.pending.front().is_some_and(|p| p.0 <= t + 1e-9) {
+                let Some((_, status, pts)) = cam.pending.pop_front() else {
+                    break;
+                };
+                lane = match status {
+                    LaneStatus::Ok => LaneState::Ok,
+                    LaneStatus::OneSide => LaneState::OneSide,
+                    LaneStatus::Lost => LaneState::Lost,
+                };
+                if pts.len() >= 4 && pts.iter().flatten().all(|v| v.is_finite()) {
+                    match cam_path.as_mut() {
+                        Some(p) => {
+                            if p.set_waypoints(&pts, false).is_err() {
+                                lane = LaneState::Lost;
+                            }
+                        }
+                        None => cam_path = Path::from_waypoints(&pts, false).ok(),
+                    }
+                }
+                cam.spare.push(pts);
+            }
+            cam_path.as_ref()
+        } else {
+            // Truth: delayed, noisy state on the true path.
+            history.push_back(x);
+            if history.len() > delay_steps + 1 {
+                history.pop_front();
+            }
+            let xd = history.front().copied().unwrap_or(x);
+            state = VehicleState::from_single_track(&xd);
+            let ney = n_ey.map_or(0.0, |d| d.sample(&mut rng));
+            let npsi = n_psi.map_or(0.0, |d| d.sample(&mut rng));
+            let hd = pose.heading;
+            state.x -= hd.sin() * ney;
+            state.y += hd.cos() * ney;
+            state.yaw += npsi;
+            Some(&path)
+        };
+
+        // Controller.
+        let t0 = Instant::now();
+        let step = match path_for_ctrl {
+            Some(p) => Some(ctrl.step(&state, p, dt)),
+            None => None,
+        };
+        let step_us = t0.elapsed().as_secs_f64() * 1e6;
+        let (e_perc, status) = match step {
+            Some(Ok(c)) => {
+                cmd = c;
+                let d = ctrl.diagnostics();
+                (d.e_y, format!("{:?}", d.status))
+            }
+            Some(Err(e)) => {
+                completed = false;
+                abort_reason = Some(format!("controller error at t = {t:.3} s: {e}"));
+                (f64::NAN, "Error".to_string())
+            }
+            // No reference yet: keep the wheels where they are.
+            None => (f64::NAN, "NoReference".to_string()),
+        };
+
+        ts.t.push(t);
+        ts.x.push(x[SX]);
+        ts.y.push(x[SY]);
+        ts.yaw.push(x[PSI]);
+        ts.v.push(x[V]);
+        ts.steer.push(x[DELTA]);
+        ts.steer_cmd.push(cmd.steer);
+        ts.yaw_rate.push(x[YAW_RATE]);
+        ts.s.push(pose.s);
+        ts.e_y.push(pose.e_y);
+        ts.e_psi.push(pose.e_psi);
+        ts.e_y_perceived.push(e_perc);
+        ts.lane.push(lane);
+        ts.solve_status.push(status);
+        ts.step_time_us.push(if path_for_ctrl.is_some() { step_us } else { f64::NAN });
+        ts.perception_time_us.push(perception_us);
+        if abort_reason.is_some() {
+            break;
+        }
+        if pose.e_y.abs() > lw {
+            completed = false;
+            abort_reason = Some(format!(
+                "left the road at t = {t:.3} s (|e_y| = {:.3} m > lane width {lw} m)",
+                pose.e_y.abs()
+            ));
+            break;
+        }
+
+        // Plant.
+        for _ in 0..substeps {
+            let delta_next = act.step(cmd.steer, h);
+            let v_delta = (delta_next - x[DELTA]) / h;
+            let target = speed_at(pose.s);
+            let a = match (cfg.speed_source, cmd.accel, cmd.speed) {
+                (SpeedSource::Controller, Some(a), _) => a,
+                (SpeedSource::Controller, None, Some(v)) => cfg.speed_kp * (v - x[V]),
+                _ => cfg.speed_kp * (target - x[V]),
+            }
+            .clamp(-cfg.accel_limit, cfg.accel_limit);
+            x = rk4_step(&plant, &x, &SVector::<f64, 2>::new(v_delta, a), h);
+        }
+        if !x.iter().all(|v| v.is_finite()) {
+            completed = false;
+            abort_reason = Some(format!("plant state became non-finite at t = {t:.3} s"));
+            break;
+        }
+    }
+    let w = params.width;
+    Ok(Run {
+        scenario: scenario.name.clone(),
+        controller: ctrl.name().to_string(),
+        perception: cfg.perception.name().to_string(),
+        speed_mps: v_nom,
+        seed: cfg.seed,
+        lane_width_m: lw,
+        car_width_m: w,
+        departure_threshold_m: if w < lw { (lw - w) / 2.0 } else { lw / 2.0 },
+        path_length_m: path.length(),
+        completed,
+        abort_reason,
+        series: ts,
+        reference: scenario.centerline.clone(),
+    })
+}
