@@ -1,14 +1,509 @@
-//! The `testbed` command.
+//! The `testbed` command: closed-loop lane-keeping experiments.
+//!
+//! With no subcommand it runs the seed experiment (camera in the loop, the
+//! 1:10 car, the single-lane road and the lane change, MPC against PID) and
+//! writes its report to `./testbed-out/`. See `testbed --help`.
 
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use serde::Serialize;
+
+use testbed::controllers::ControllerKind;
+use testbed::experiment::{self, SeedOptions, SweepSpec};
+use testbed::metrics::SCHEMA_VERSION;
+use testbed::perception::PerceptionConfig;
+use testbed::report;
+use testbed::scenario::{Scale, Scenario};
+use testbed::sim::SimConfig;
+use testbed::TestbedError;
+
+/// Closed-loop lane-keeping testbed: a simulated car on a road, seen by a
+/// simulated camera, driven by MPC, PID, Stanley, pure pursuit or LQR.
+///
+/// With no subcommand, runs the seed experiment: camera in the loop, the 1:10
+/// car, the single-lane road and the lane change, MPC against PID; prints a
+/// markdown report ending with the lateral RMSE change of MPC against PID
+/// and the yaw-rate smoothness ratio, and writes summary.json,
+/// comparison.json, report.md, one CSV per run and PNG figures into --out.
+///
+/// Exit status: 0 on success, 1 when an experiment fails, 2 for bad
+/// arguments.
+#[derive(Debug, Parser)]
+#[command(name = "testbed", version, args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+
+    /// Seed-experiment options (used when no subcommand is given).
+    #[command(flatten)]
+    seed: SeedArgs,
+
+    /// Print the JSON summary on stdout instead of the markdown report.
+    #[arg(long, global = true)]
+    json: bool,
+
+    /// Number of parallel runs (rayon threads); default: one per CPU. Use 1
+    /// for clean controller and perception timings.
+    #[arg(long, global = true, value_name = "N")]
+    jobs: Option<usize>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// List the built-in scenarios, the controllers and the perceptions.
+    List,
+    /// Run one controller on one scenario.
+    ///
+    /// Prints the summary (markdown, or JSON with --json); with --out also
+    /// writes the summary JSON, the CSV time series and the four figures.
+    Run(RunArgs),
+    /// Run several controllers on one scenario and compare them.
+    ///
+    /// Prints the comparison table (markdown, or JSON with --json); with --out
+    /// also writes the summary JSON, one CSV per run and the four figures.
+    Compare(CompareArgs),
+    /// Sweep scenarios × speeds × noise levels × controllers in parallel.
+    ///
+    /// Prints one table per scenario × speed × noise level (or, with --json,
+    /// the array of summaries); with --out also writes sweep.json and
+    /// sweep.csv (one row per run). A progress bar is drawn on stderr when it
+    /// is a terminal and --json is not given.
+    Sweep(SweepArgs),
+}
+
+/// Which perception the controller uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum PerceptionArg {
+    /// Exact ground truth (optionally with --noise).
+    Truth,
+    /// The synthetic camera and the lanekit lane detector, 30 frames/s.
+    Camera,
+}
+
+/// Which car the built-in scenarios are sized for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ScaleArg {
+    /// The 1:10 car, 0.8 m lane.
+    Tenth,
+    /// A full-size car, 3.6 m lane.
+    Full,
+}
+
+impl From<ScaleArg> for Scale {
+    fn from(s: ScaleArg) -> Self {
+        match s {
+            ScaleArg::Tenth => Scale::Tenth,
+            ScaleArg::Full => Scale::Full,
+        }
+    }
+}
+
+/// Closed-loop options shared by every experiment.
+#[derive(Debug, Clone, Args)]
+struct SimArgs {
+    /// Random seed (perception noise, frame drops, sensor noise).
+    #[arg(long, default_value_t = 0, value_name = "N")]
+    seed: u64,
+
+    /// Simulated duration, s (> 0); default: the scenario's. Short runs are
+    /// for quick checks and tests.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+
+    /// Scale of the built-in scenarios.
+    #[arg(long, value_enum, default_value_t = ScaleArg::Tenth)]
+    scale: ScaleArg,
+}
+
+#[derive(Debug, Clone, Args)]
+struct SeedArgs {
+    /// Output folder.
+    #[arg(long, value_name = "DIR", default_value = "testbed-out")]
+    out: PathBuf,
+
+    /// Perception of the seed experiment.
+    #[arg(long, value_enum, default_value_t = PerceptionArg::Camera)]
+    perception: PerceptionArg,
+
+    /// Scenarios (built-in names or scenario files), comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "S,..",
+        default_value = "straight,lane-change"
+    )]
+    scenarios: Vec<String>,
+
+    /// Constant speed overriding the scenarios' profiles, m/s (> 0).
+    #[arg(long, value_name = "V")]
+    speed: Option<f64>,
+
+    /// Write only the JSON files and report.md (no CSV, no figures).
+    #[arg(long)]
+    no_series: bool,
+
+    #[command(flatten)]
+    sim: SimArgs,
+}
+
+#[derive(Debug, Clone, Args)]
+struct RunArgs {
+    /// Scenario: a built-in name (see `testbed list`) or a .toml/.json file.
+    #[arg(long, value_name = "S")]
+    scenario: String,
+
+    /// Controller: mpc, pid, stanley, pure-pursuit or lqr.
+    #[arg(long, value_name = "C")]
+    controller: ControllerKind,
+
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+#[derive(Debug, Clone, Args)]
+struct CompareArgs {
+    /// Scenario: a built-in name (see `testbed list`) or a .toml/.json file.
+    #[arg(long, value_name = "S")]
+    scenario: String,
+
+    /// Controllers, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "C,..",
+        default_value = "mpc,pid,stanley,pure-pursuit,lqr"
+    )]
+    controllers: Vec<ControllerKind>,
+
+    #[command(flatten)]
+    common: CommonArgs,
+}
+
+#[derive(Debug, Clone, Args)]
+struct CommonArgs {
+    /// Perception.
+    #[arg(long, value_enum, default_value_t = PerceptionArg::Camera)]
+    perception: PerceptionArg,
+
+    /// Constant speed overriding the scenario's profile, m/s (> 0).
+    #[arg(long, value_name = "V")]
+    speed: Option<f64>,
+
+    /// Perception noise: for truth the lateral noise std, m; for the camera
+    /// the sensor noise std, grey levels (default: 0 for truth, 2 for the camera).
+    #[arg(long, value_name = "X")]
+    noise: Option<f64>,
+
+    /// Write the summary JSON, CSV time series and PNG figures into this folder.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+
+    #[command(flatten)]
+    sim: SimArgs,
+}
+
+#[derive(Debug, Clone, Args)]
+struct SweepArgs {
+    /// Scenarios (built-in names or files), comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "S,..",
+        default_value = "straight,curve,lane-change,s-curve"
+    )]
+    scenarios: Vec<String>,
+
+    /// Constant speeds, m/s, comma-separated; default: each scenario's own.
+    #[arg(long, value_delimiter = ',', value_name = "V,..")]
+    speeds: Vec<f64>,
+
+    /// Noise levels, comma-separated (truth: lateral noise std, m; camera:
+    /// sensor noise std, grey levels); default: the perception's own.
+    #[arg(long, value_delimiter = ',', value_name = "X,..")]
+    noise: Vec<f64>,
+
+    /// Controllers, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "C,..",
+        default_value = "mpc,pid,stanley,pure-pursuit,lqr"
+    )]
+    controllers: Vec<ControllerKind>,
+
+    /// Perception (truth by default: camera sweeps take much longer).
+    #[arg(long, value_enum, default_value_t = PerceptionArg::Truth)]
+    perception: PerceptionArg,
+
+    /// Write sweep.json and sweep.csv into this folder.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+
+    #[command(flatten)]
+    sim: SimArgs,
+}
+
+fn perception(p: PerceptionArg, noise: Option<f64>) -> PerceptionConfig {
+    let base = match p {
+        PerceptionArg::Truth => PerceptionConfig::truth(),
+        PerceptionArg::Camera => PerceptionConfig::camera(),
+    };
+    match noise {
+        Some(n) => experiment::with_noise(&base, n),
+        None => base,
+    }
+}
+
+fn sim_config(
+    s: &SimArgs,
+    p: PerceptionConfig,
+    speed: Option<f64>,
+) -> Result<SimConfig, TestbedError> {
+    let cfg = SimConfig {
+        perception: p,
+        seed: s.seed,
+        speed,
+        duration_s: s.duration,
+        ..SimConfig::default()
+    };
+    cfg.validate()?;
+    Ok(cfg)
+}
+
+/// Writes `text` to stdout; a closed pipe is not an error worth a panic.
+fn out(text: &str) {
+    let mut o = std::io::stdout().lock();
+    let _ = o.write_all(text.as_bytes());
+    if !text.ends_with('\n') {
+        let _ = o.write_all(b"\n");
+    }
+    let _ = o.flush();
+}
+
 fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match real_main(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("testbed: error: {e}");
+            ExitCode::from(1)
+        }
+    }
+}
+
+fn real_main(cli: Cli) -> Result<(), TestbedError> {
+    if let Some(n) = cli.jobs {
+        if n == 0 {
+            return Err(TestbedError::config("--jobs must be at least 1"));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .map_err(|e| TestbedError::config(format!("cannot set up {n} threads: {e}")))?;
+    }
+    match cli.command {
+        None => seed(&cli.seed, cli.json),
+        Some(Command::List) => list(cli.json),
+        Some(Command::Run(a)) => {
+            run_compare(&a.scenario, &[a.controller], &a.common, cli.json, true)
+        }
+        Some(Command::Compare(a)) => {
+            run_compare(&a.scenario, &a.controllers, &a.common, cli.json, false)
+        }
+        Some(Command::Sweep(a)) => sweep(&a, cli.json),
+    }
+}
+
+fn seed(a: &SeedArgs, json: bool) -> Result<(), TestbedError> {
+    let opts = SeedOptions {
+        out_dir: a.out.clone(),
+        scenarios: a.scenarios.clone(),
+        scale: a.sim.scale.into(),
+        sim: sim_config(&a.sim, perception(a.perception, None), a.speed)?,
+        write_series: !a.no_series,
+    };
+    let rep = experiment::seed_experiment(&opts)?;
+    if json {
+        #[derive(Serialize)]
+        struct SeedJson<'a> {
+            schema_version: u32,
+            summaries: &'a [testbed::metrics::Summary],
+            comparisons: &'a [report::Comparison],
+        }
+        out(&report::to_json(&SeedJson {
+            schema_version: SCHEMA_VERSION,
+            summaries: &rep.summaries,
+            comparisons: &rep.comparisons,
+        })?);
+    } else {
+        out(&rep.text);
+    }
     eprintln!(
-        "testbed: the closed-loop experiment is not implemented yet.\n\
-         When it lands, running `testbed` with no arguments will drive the simulated 1:10 car\n\
-         with the camera in the loop on the seed scenarios (single-lane road, lane change),\n\
-         compare MPC against PID and write a report to ./testbed-out/.\n\
-         Until then no results are produced."
+        "testbed: wrote {} files to {}",
+        rep.files.len(),
+        opts.out_dir.display()
     );
-    ExitCode::from(2)
+    Ok(())
+}
+
+fn list(json: bool) -> Result<(), TestbedError> {
+    #[derive(Serialize)]
+    struct Item {
+        name: String,
+        description: String,
+    }
+    let scenarios = Scenario::BUILTIN
+        .iter()
+        .map(|n| {
+            Scenario::builtin(n, Scale::Tenth).map(|s| Item {
+                name: s.name,
+                description: s.description,
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let controllers: Vec<Item> = ControllerKind::ALL
+        .iter()
+        .map(|k| Item {
+            name: k.name().into(),
+            description: controller_description(*k).into(),
+        })
+        .collect();
+    let perceptions = vec![
+        Item {
+            name: "truth".into(),
+            description: "exact ground truth (optional Gaussian noise and latency)".into(),
+        },
+        Item {
+            name: "camera".into(),
+            description: "synthetic camera + lanekit lane detection, 30 frames/s".into(),
+        },
+    ];
+    if json {
+        #[derive(Serialize)]
+        struct ListJson {
+            schema_version: u32,
+            scenarios: Vec<Item>,
+            controllers: Vec<Item>,
+            perceptions: Vec<Item>,
+        }
+        return out_json(&ListJson {
+            schema_version: SCHEMA_VERSION,
+            scenarios,
+            controllers,
+            perceptions,
+        });
+    }
+    let mut s =
+        String::from("Scenarios (descriptions at 1:10 scale; --scale full for full size):\n");
+    for i in &scenarios {
+        s.push_str(&format!("  {:<20} {}\n", i.name, i.description));
+    }
+    s.push_str("\nControllers:\n");
+    for i in &controllers {
+        s.push_str(&format!("  {:<20} {}\n", i.name, i.description));
+    }
+    s.push_str("\nPerceptions:\n");
+    for i in &perceptions {
+        s.push_str(&format!("  {:<20} {}\n", i.name, i.description));
+    }
+    out(&s);
+    Ok(())
+}
+
+fn controller_description(k: ControllerKind) -> &'static str {
+    match k {
+        ControllerKind::Mpc => "linear time-varying MPC on the lateral-error model",
+        ControllerKind::Pid => {
+            "PID on the lateral error with heading term and curvature feedforward"
+        }
+        ControllerKind::Stanley => "Stanley front-axle law",
+        ControllerKind::PurePursuit => "pure pursuit with speed-proportional look-ahead",
+        ControllerKind::Lqr => "infinite-horizon discrete LQR on the lateral-error model",
+    }
+}
+
+fn out_json<T: Serialize + ?Sized>(v: &T) -> Result<(), TestbedError> {
+    out(&report::to_json(v)?);
+    Ok(())
+}
+
+fn run_compare(
+    scenario: &str,
+    kinds: &[ControllerKind],
+    a: &CommonArgs,
+    json: bool,
+    single: bool,
+) -> Result<(), TestbedError> {
+    let sc = Scenario::resolve(scenario, a.sim.scale.into())?;
+    let cfg = sim_config(&a.sim, perception(a.perception, a.noise), a.speed)?;
+    let (runs, summary) = experiment::compare(&sc, kinds, &cfg)?;
+    if let Some(dir) = &a.out {
+        write_run_outputs(dir, &runs, &summary, single)?;
+    }
+    if json {
+        out_json(&summary)
+    } else {
+        out(&report::markdown_table(&summary));
+        Ok(())
+    }
+}
+
+fn write_run_outputs(
+    dir: &Path,
+    runs: &[testbed::record::Run],
+    summary: &testbed::metrics::Summary,
+    single: bool,
+) -> Result<(), TestbedError> {
+    let mut prefix = format!("{}_{}", summary.scenario, summary.perception);
+    if single {
+        if let Some(r) = runs.first() {
+            prefix = format!("{prefix}_{}", r.controller);
+        }
+    }
+    report::write_json(&dir.join(format!("{prefix}_summary.json")), summary)?;
+    for r in runs {
+        report::write_csv(dir, r)?;
+    }
+    testbed::plot::write_figures(dir, &prefix, runs)?;
+    eprintln!(
+        "testbed: wrote the summary, CSV and figures to {}",
+        dir.display()
+    );
+    Ok(())
+}
+
+fn sweep(a: &SweepArgs, json: bool) -> Result<(), TestbedError> {
+    let scale: Scale = a.sim.scale.into();
+    let scenarios = a
+        .scenarios
+        .iter()
+        .map(|s| Scenario::resolve(s, scale))
+        .collect::<Result<Vec<_>, _>>()?;
+    let spec = SweepSpec {
+        scenarios,
+        speeds: a.speeds.clone(),
+        noise: a.noise.clone(),
+        controllers: a.controllers.clone(),
+        base: sim_config(&a.sim, perception(a.perception, None), None)?,
+        progress: !json,
+    };
+    let summaries = experiment::sweep(&spec)?;
+    if let Some(dir) = &a.out {
+        report::write_json(&dir.join("sweep.json"), &summaries)?;
+        report::write_file(&dir.join("sweep.csv"), &report::summaries_csv(&summaries))?;
+        eprintln!(
+            "testbed: wrote sweep.json and sweep.csv to {}",
+            dir.display()
+        );
+    }
+    if json {
+        out_json(&summaries)
+    } else {
+        let text: Vec<String> = summaries.iter().map(report::markdown_table).collect();
+        out(&text.join("\n"));
+        Ok(())
+    }
 }
