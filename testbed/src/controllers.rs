@@ -9,11 +9,14 @@
 //! `sqrt(wheelbase)`, so the dimensionless closed loop is the same.
 //!
 //! # Tuning
-//! See the README's "How the controllers were tuned" for the procedure: one
-//! coordinate search per controller with the same evaluation budget, on the
-//! `straight` and `curve` scenarios with ground-truth perception; the
-//! `lane-change`, `double-lane-change`, `s-curve` and `monosim-track`
-//! scenarios and the camera perception were not used for tuning.
+//! Every controller was tuned by the same procedure with the same budget
+//! ([`crate::tune`]): two knobs per controller ([`ControllerKind::knob_names`],
+//! factors on the `mpc-core` defaults), a 7 × 7 grid of factors from 1/4 to
+//! 4, on the `straight` and `curve` scenarios at 1:10 with ground-truth
+//! perception, objective `RMSE(e_y)/lane_width + RMS(dδ/dt)/steer_rate_max`.
+//! The `lane-change`, `double-lane-change`, `s-curve` and `monosim-track`
+//! scenarios, the full-size car and the camera perception were not used for
+//! tuning. The chosen factors are [`ControllerKind::tuned_knobs`].
 
 use mpc_core::lqr::{Lqr, LqrConfig};
 use mpc_core::mpc::{Discretization, LateralMpc, MpcConfig};
@@ -93,8 +96,39 @@ impl std::str::FromStr for ControllerKind {
 /// Wheelbase of the 1:10 car the `mpc-core` defaults are tuned for, m.
 const WHEELBASE_TENTH: f64 = 0.3302;
 
-/// Builds the controller `kind` for the car `vehicle` at nominal speed
-/// `v_ref` (m/s, > 0) with control period `dt` (s, > 0).
+impl ControllerKind {
+    /// The two tuning knobs of the controller: multiplicative factors on
+    /// these `mpc-core` default parameters (see [`build_with`]).
+    pub fn knob_names(self) -> [&'static str; 2] {
+        match self {
+            Self::Mpc => ["weights.q_ey", "weights.r_ddelta"],
+            Self::Pid => ["kp (and ki)", "k_heading (and kd)"],
+            Self::Stanley => ["k", "k_heading"],
+            Self::PurePursuit => ["lookahead_gain", "lookahead_min"],
+            Self::Lqr => ["q[e_y]", "r"],
+        }
+    }
+
+    /// The knob factors [`build`] uses: the best of the 7 × 7 grid of
+    /// [`crate::tune`] (`testbed tune`) on the 1:10 car, with the objective
+    /// J at the defaults and at the chosen knobs in the comments. Five
+    /// optima lie on the grid's edge (factor 0.25 or 4); the grid was not
+    /// widened so that every controller got the same budget.
+    pub fn tuned_knobs(self) -> [f64; 2] {
+        match self {
+            // Objective J at the default knobs [1, 1] -> at these knobs:
+            Self::Mpc => [1.0, 4.0],         // 0.0561 -> 0.0491
+            Self::Pid => [0.4, 0.25],        // 0.0626 -> 0.0498
+            Self::Stanley => [0.4, 1.0],     // 0.0500 -> 0.0499
+            Self::PurePursuit => [2.5, 0.25], // 0.0473 -> 0.0448
+            Self::Lqr => [0.25, 4.0],        // 0.0505 -> 0.0454
+        }
+    }
+}
+
+/// Builds the tuned controller `kind` for the car `vehicle` at nominal speed
+/// `v_ref` (m/s, > 0) with control period `dt` (s, > 0): [`build_with`] at
+/// [`ControllerKind::tuned_knobs`].
 ///
 /// Errors: [`TestbedError::InvalidConfig`] for a non-positive speed or
 /// period, or the controller's own validation error.
@@ -104,6 +138,24 @@ pub fn build(
     v_ref: f64,
     dt: f64,
 ) -> Result<Box<dyn Controller>, TestbedError> {
+    build_with(kind, vehicle, v_ref, dt, kind.tuned_knobs())
+}
+
+/// Builds controller `kind` with the knob factors `knobs` (positive, finite)
+/// applied to the parameters named by [`ControllerKind::knob_names`].
+pub fn build_with(
+    kind: ControllerKind,
+    vehicle: &VehicleParams,
+    v_ref: f64,
+    dt: f64,
+    knobs: [f64; 2],
+) -> Result<Box<dyn Controller>, TestbedError> {
+    if knobs.iter().any(|k| !(k.is_finite() && *k > 0.0)) {
+        return Err(TestbedError::config(format!(
+            "tuning knobs must be finite and > 0, got {knobs:?}"
+        )));
+    }
+    let [k1, k2] = knobs;
     if !(v_ref.is_finite() && v_ref > 0.0) {
         return Err(TestbedError::config(format!(
             "controller speed must be finite and > 0 m/s, got {v_ref}"
@@ -123,7 +175,13 @@ pub fn build(
                 Discretization::Distance { ds, .. } => ds * scale,
                 Discretization::Time { .. } => 0.15 * scale,
             };
+            let weights = mpc_core::mpc::MpcWeights {
+                q_ey: d.weights.q_ey * k1,
+                r_ddelta: d.weights.r_ddelta * k2,
+                ..d.weights
+            };
             Box::new(LateralMpc::new(MpcConfig {
+                weights,
                 discretization: Discretization::Distance {
                     ds,
                     v_min: 0.5 * scale.sqrt(),
@@ -139,22 +197,29 @@ pub fn build(
             let d = PidConfig::default();
             Box::new(Pid::new(PidConfig {
                 vehicle: *vehicle,
-                kp: d.kp / scale,
-                ki: d.ki / scale,
-                kd: d.kd / scale,
+                kp: k1 * d.kp / scale,
+                ki: k1 * d.ki / scale,
+                kd: k2 * d.kd / scale,
+                k_heading: k2 * d.k_heading,
                 nominal_speed: d.nominal_speed * scale.sqrt(),
                 ..d
             })?)
         }
-        ControllerKind::Stanley => Box::new(Stanley::new(StanleyConfig {
-            vehicle: *vehicle,
-            ..StanleyConfig::default()
-        })?),
+        ControllerKind::Stanley => {
+            let d = StanleyConfig::default();
+            Box::new(Stanley::new(StanleyConfig {
+                vehicle: *vehicle,
+                k: k1 * d.k,
+                k_heading: k2 * d.k_heading,
+                ..d
+            })?)
+        }
         ControllerKind::PurePursuit => {
             let d = PurePursuitConfig::default();
             Box::new(PurePursuit::new(PurePursuitConfig {
                 vehicle: *vehicle,
-                lookahead_min: d.lookahead_min * scale,
+                lookahead_gain: k1 * d.lookahead_gain,
+                lookahead_min: k2 * d.lookahead_min * scale,
                 lookahead_max: d.lookahead_max * scale,
                 ..d
             })?)
@@ -163,6 +228,12 @@ pub fn build(
             let d = LqrConfig::default();
             Box::new(Lqr::new(LqrConfig {
                 vehicle: *vehicle,
+                q: {
+                    let mut q = d.q;
+                    q[(0, 0)] *= k1;
+                    q
+                },
+                r: k2 * d.r,
                 dt,
                 speed_min: d.speed_min.min(0.5 * v_ref),
                 speed_max: d.speed_max.max(1.5 * v_ref),

@@ -10,7 +10,8 @@
 //! - [`metrics`]: lateral RMSE, yaw-rate smoothness and the rest of the summary;
 //! - [`report`]: markdown, JSON and CSV output;
 //! - [`plot`]: PNG figures;
-//! - [`experiment`]: compare, sweep and the seed experiment.
+//! - [`experiment`]: compare, sweep and the seed experiment;
+//! - [`tune`]: the tuning procedure all controllers share.
 
 pub mod controllers;
 mod error;
@@ -22,5 +23,6 @@ pub mod record;
 pub mod report;
 pub mod scenario;
 pub mod sim;
+pub mod tune;
 
 pub use error::TestbedError;
