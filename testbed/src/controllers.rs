@@ -117,11 +117,11 @@ impl ControllerKind {
     pub fn tuned_knobs(self) -> [f64; 2] {
         match self {
             // Objective J at the default knobs [1, 1] -> at these knobs:
-            Self::Mpc => [1.0, 4.0],         // 0.0561 -> 0.0491
-            Self::Pid => [0.4, 0.25],        // 0.0626 -> 0.0498
-            Self::Stanley => [0.4, 1.0],     // 0.0500 -> 0.0499
+            Self::Mpc => [1.0, 4.0],          // 0.0561 -> 0.0491
+            Self::Pid => [0.4, 0.25],         // 0.0626 -> 0.0498
+            Self::Stanley => [0.4, 1.0],      // 0.0500 -> 0.0499
             Self::PurePursuit => [2.5, 0.25], // 0.0473 -> 0.0448
-            Self::Lqr => [0.25, 4.0],        // 0.0505 -> 0.0454
+            Self::Lqr => [0.25, 4.0],         // 0.0505 -> 0.0454
         }
     }
 }

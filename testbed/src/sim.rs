@@ -244,14 +244,21 @@ pub fn run_with(
     let v_nom = cfg.nominal_speed(scenario);
     let speed_at = |s: f64| cfg.speed.unwrap_or_else(|| scenario.speed.at(s));
     let dt = 1.0 / cfg.control_rate_hz;
-    let substeps = (cfg.plant_rate_hz / cfg.control_rate_hz - 1e-9).ceil().max(1.0) as usize;
+    let substeps = (cfg.plant_rate_hz / cfg.control_rate_hz - 1e-9)
+        .ceil()
+        .max(1.0) as usize;
     let h = dt / substeps as f64;
     let duration = cfg.duration_s.unwrap_or(scenario.duration_s);
     let n_steps = (duration / dt).round() as usize;
     let end_s = path.length() - cfg.end_margin_lane_widths * lw;
 
     let mut rng = StdRng::seed_from_u64(cfg.seed);
-    let mut x = initial_state(scenario, &path, speed_at(scenario.initial.s), params.wheelbase());
+    let mut x = initial_state(
+        scenario,
+        &path,
+        speed_at(scenario.initial.s),
+        params.wheelbase(),
+    );
     act.reset(x[DELTA]);
     ctrl.reset();
 
@@ -310,7 +317,10 @@ pub fn run_with(
                         let m = est.sample_center(cam.range.0, dx, &mut cam.samples);
                         let (sn, cn) = p_ra[2].sin_cos();
                         pts.extend(cam.samples[..m].iter().map(|q| {
-                            [p_ra[0] + cn * q[0] - sn * q[1], p_ra[1] + sn * q[0] + cn * q[1]]
+                            [
+                                p_ra[0] + cn * q[0] - sn * q[1],
+                                p_ra[1] + sn * q[0] + cn * q[1],
+                            ]
                         }));
                     }
                     cam.pending.push_back((t + cam.latency, est.status, pts));
@@ -391,7 +401,11 @@ pub fn run_with(
         ts.e_y_perceived.push(e_perc);
         ts.lane.push(lane);
         ts.solve_status.push(status);
-        ts.step_time_us.push(if path_for_ctrl.is_some() { step_us } else { f64::NAN });
+        ts.step_time_us.push(if path_for_ctrl.is_some() {
+            step_us
+        } else {
+            f64::NAN
+        });
         ts.perception_time_us.push(perception_us);
         if abort_reason.is_some() {
             break;

@@ -102,8 +102,7 @@ pub fn tune(
             let mut total = 0.0;
             for sc in scenarios {
                 let p = sc.vehicle();
-                let mut c =
-                    controllers::build_with(kind, &p, cfg.nominal_speed(sc), dt, knobs)?;
+                let mut c = controllers::build_with(kind, &p, cfg.nominal_speed(sc), dt, knobs)?;
                 let r = sim::run_with(sc, c.as_mut(), cfg)?;
                 total += objective(&r, p.steer_rate_max);
             }

@@ -53,7 +53,10 @@ fn check_converged(r: &Run, e0: f64, fails: &mut Vec<String>) {
 #[test]
 fn straight_every_controller_converges_with_truth() {
     let sc = Scenario::builtin("straight", Scale::Tenth).unwrap();
-    assert!(sc.initial.e_y.abs() > 0.1, "the scenario starts off the centre");
+    assert!(
+        sc.initial.e_y.abs() > 0.1,
+        "the scenario starts off the centre"
+    );
     let mut fails = Vec::new();
     for kind in ControllerKind::ALL {
         let r = run(&sc, kind, &cfg(PerceptionConfig::truth(), Some(12.0))).unwrap();
@@ -68,10 +71,27 @@ fn straight_every_controller_converges_with_camera() {
     let mut fails = Vec::new();
     for kind in ControllerKind::ALL {
         let r = run(&sc, kind, &cfg(PerceptionConfig::camera(), Some(10.0))).unwrap();
-        let frames = r.series.lane.iter().filter(|l| **l != LaneState::NoFrame).count();
-        let ok = r.series.lane.iter().filter(|l| **l == LaneState::Ok).count();
-        assert_eq!(frames, r.series.len(), "30 Hz camera at 30 Hz control: a frame every period");
-        assert!(ok as f64 >= 0.95 * frames as f64, "{kind}: lane Ok on {ok} of {frames} frames");
+        let frames = r
+            .series
+            .lane
+            .iter()
+            .filter(|l| **l != LaneState::NoFrame)
+            .count();
+        let ok = r
+            .series
+            .lane
+            .iter()
+            .filter(|l| **l == LaneState::Ok)
+            .count();
+        assert_eq!(
+            frames,
+            r.series.len(),
+            "30 Hz camera at 30 Hz control: a frame every period"
+        );
+        assert!(
+            ok as f64 >= 0.95 * frames as f64,
+            "{kind}: lane Ok on {ok} of {frames} frames"
+        );
         check_converged(&r, sc.initial.e_y, &mut fails);
     }
     assert!(fails.is_empty(), "{fails:#?}");
@@ -111,8 +131,16 @@ fn same_seed_same_run_other_seed_other_noise() {
     let b = run(&sc, ControllerKind::Pid, &cfg(cam, Some(2.0))).unwrap();
     assert_eq!(a.series.e_y, b.series.e_y);
     assert_eq!(a.series.lane, b.series.lane);
-    let dropped = a.series.lane.iter().filter(|l| **l == LaneState::NoFrame).count();
-    assert!((3..=25).contains(&dropped), "about 20 % of 60 frames dropped, got {dropped}");
+    let dropped = a
+        .series
+        .lane
+        .iter()
+        .filter(|l| **l == LaneState::NoFrame)
+        .count();
+    assert!(
+        (3..=25).contains(&dropped),
+        "about 20 % of 60 frames dropped, got {dropped}"
+    );
 }
 
 #[test]
@@ -172,5 +200,8 @@ fn bad_config_is_an_error_not_a_panic() {
     broken.centerline.truncate(1);
     assert!(run(&broken, ControllerKind::Pid, &SimConfig::default()).is_err());
     assert!(ControllerKind::parse("mcp").is_err());
-    assert_eq!(ControllerKind::parse("Pure_Pursuit").unwrap(), ControllerKind::PurePursuit);
+    assert_eq!(
+        ControllerKind::parse("Pure_Pursuit").unwrap(),
+        ControllerKind::PurePursuit
+    );
 }
