@@ -404,6 +404,11 @@ fn default_duration(length: f64, closed: bool, initial_s: f64, speed: &SpeedProf
     }
 }
 
+/// `x` rounded to 1 µm, for descriptions (no `0.35000000000000003`).
+fn num(x: f64) -> f64 {
+    (x * 1e6).round() / 1e6
+}
+
 /// Signed radius of curvature of the circle through three points (m;
 /// infinite for collinear points).
 fn three_point_radius(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
@@ -809,8 +814,8 @@ impl Scenario {
     /// sections 1, 3, 5, 6 and a cosine blend in 2 and 4 (peak curvature
     /// 0.276 / 0.0276 1/m in section 4: 0.62 m/s² at 1.5 m/s, 6.2 m/s² =
     /// 0.63 g at 15 m/s — severe, as the test intends). A straight approach
-    /// (4 m / 40 m) precedes section 1 and a run-out of 15 lane widths
-    /// follows section 6.
+    /// (4 m / 40 m) precedes section 1 and a run-out of 15 nominal lane
+    /// widths (12 m / 54 m) follows section 6.
     ///
     /// Rendering uses one lane width, the narrowest gate (section 1:
     /// 0.366 m / 2.091 m); [`Scenario::lane_width_profile`] carries the gate
@@ -821,7 +826,7 @@ impl Scenario {
         let sp = spec(scale);
         let g = Self::dlc_geometry(scale);
         let lw = g.width_1.min(g.width_3).min(g.width_5);
-        let [l1, l2, l3, l4, l5, l6] = g.section_lengths;
+        let [l1, l2, l3, l4, l5, l6] = g.section_lengths.map(num);
         let kmax = g.offset * PI * PI / (2.0 * l4.min(l2).powi(2));
         let mut pen = pen_for(lw, sp.approach, (lw / 4.0).min(1.0 / (20.0 * kmax)));
         let s1 = pen.s;
@@ -834,7 +839,10 @@ impl Scenario {
         pen.shift(l4, -g.offset);
         let e4 = pen.s;
         pen.line(l5 + l6);
-        pen.line(RUN_OUT_LANE_WIDTHS * lw);
+        // Run-out in the scale's nominal lane widths (the gates are narrower
+        // than the lane the camera's view distance is set for).
+        let run_out = RUN_OUT_LANE_WIDTHS * lw.max(sp.lane);
+        pen.line(run_out);
         let profile = vec![
             (0.0, g.width_1),
             (e1, g.width_1),
@@ -850,14 +858,15 @@ impl Scenario {
         let mut sc = Self::open_road(
             "double-lane-change",
             format!(
-                "ISO 3888-1 double lane change for a {w} m wide car: sections {l1}/{l2}/{l3}/{l4}/{l5}/{l6} m from x = 0 (section 1 starts at s = {s1:.2} m), offset {o} m left in section 3, gate widths {a:.3}/{b:.3}/{c:.3} m (rendered lane {lw:.3} m), {ap} m approach, {ro:.1} m run-out, {v} m/s",
+                "ISO 3888-1 double lane change for a {w} m wide car: sections {l1}/{l2}/{l3}/{l4}/{l5}/{l6} m from x = 0 (section 1 starts at s = {s1:.2} m), offset {o} m left in section 3, gate widths {a:.3}/{b:.3}/{c:.3} m (rendered lane {lw:.3} m), {ap} m approach, {ro:.1} m run-out, {v} m/s (peak a_y {ay:.2} m/s² in section 4)",
                 w = g.vehicle_width,
-                o = g.offset,
+                o = num(g.offset),
+                ay = sp.speed * sp.speed * kmax,
                 a = g.width_1,
                 b = g.width_3,
                 c = g.width_5,
                 ap = sp.approach,
-                ro = RUN_OUT_LANE_WIDTHS * lw,
+                ro = run_out,
                 v = sp.speed
             ),
             scale,
@@ -990,7 +999,7 @@ impl Scenario {
             "monosim track ×{f} for the 1:10 car: lap {:.2} m, min radius {rmin:.2} m{warn}, lane 0.8 m, {v} m/s, start ({}, {}) m yaw 135°, one lap",
             sc.centerline_length(),
             0.0,
-            -46.0 * f
+            num(-46.0 * f)
         );
         sc
     }
