@@ -111,17 +111,17 @@ impl ControllerKind {
 
     /// The knob factors [`build`] uses: the best of the 7 × 7 grid of
     /// [`crate::tune`] (`testbed tune`) on the 1:10 car, with the objective
-    /// J at the defaults and at the chosen knobs in the comments. Five
-    /// optima lie on the grid's edge (factor 0.25 or 4); the grid was not
+    /// J at the defaults and at the chosen knobs in the comments. Three of the
+    /// ten chosen factors lie on the grid's edge (0.25 or 4); the grid was not
     /// widened so that every controller got the same budget.
     pub fn tuned_knobs(self) -> [f64; 2] {
         match self {
             // Objective J at the default knobs [1, 1] -> at these knobs:
-            Self::Mpc => [1.0, 4.0],          // 0.0561 -> 0.0491
-            Self::Pid => [0.4, 0.25],         // 0.0626 -> 0.0498
-            Self::Stanley => [0.4, 1.0],      // 0.0500 -> 0.0499
-            Self::PurePursuit => [2.5, 0.25], // 0.0473 -> 0.0448
-            Self::Lqr => [0.25, 4.0],         // 0.0505 -> 0.0454
+            Self::Mpc => [1.6, 4.0],         // 0.0479 -> 0.0447
+            Self::Pid => [0.4, 0.25],        // 0.0536 -> 0.0431
+            Self::Stanley => [0.63, 1.0],    // 0.0416 -> 0.0400
+            Self::PurePursuit => [0.4, 1.6], // 0.0364 -> 0.0361
+            Self::Lqr => [0.4, 4.0],         // 0.0417 -> 0.0380
         }
     }
 }

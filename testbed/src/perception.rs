@@ -18,8 +18,11 @@
 //!   Between frames, for dropped frames and while the lane is `Lost`, the
 //!   last path is kept.
 
+use lanekit::geometry::{BirdsEyeGrid, CameraMount};
 use lanekit::pipeline::PipelineConfig;
+use lanekit::search::{RoiConfig, TrackerConfig, WindowConfig};
 use lanekit::synth::SynthConfig;
+use lanekit::warp::BirdsEye;
 
 use crate::scenario::Scale;
 use crate::TestbedError;
@@ -47,11 +50,11 @@ pub struct CameraConfig {
     pub drop_probability: f64,
     /// Standard deviation of the renderer's sensor noise, grey levels (≥ 0).
     pub sensor_noise_std: f64,
-    /// The camera and its mounting; `None` = the preset of the scenario's scale
-    /// (`SynthConfig::f1tenth_default` for 1:10, `SynthConfig::monosim` full size).
+    /// The camera and its mounting; `None` = the preset of the scenario's
+    /// scale and lane ([`CameraConfig::synth_for`]).
     pub synth: Option<SynthConfig>,
-    /// The lane detector; `None` = the preset matching `synth`'s default
-    /// (`PipelineConfig::synthetic_f1tenth`, `PipelineConfig::monosim`).
+    /// The lane detector; `None` = the preset matching the default camera
+    /// ([`CameraConfig::pipeline_for`]).
     pub pipeline: Option<PipelineConfig>,
     /// Range of the detected centre line handed to the controller, metres
     /// ahead of the rear axle `(from, to)`; `None` = `(−0.5, 6) × lane width`.
@@ -78,24 +81,107 @@ impl Default for CameraConfig {
     }
 }
 
+/// Which preset camera a road gets.
+fn preset(scale: Scale, lane_width: f64) -> u8 {
+    match scale {
+        Scale::Tenth => 0,
+        // The monosim track's 1 m lane: the original authors' camera.
+        Scale::Full if lane_width < 1.5 => 1,
+        Scale::Full => 2,
+    }
+}
+
+/// A full-size car's camera: 640 × 480 pinhole (fx = fy = 500, no
+/// distortion), 1.3 m above the ground, 1.5 m ahead of the rear axle, pitched
+/// 8° down.
+pub fn full_size_synth() -> SynthConfig {
+    let mut s = SynthConfig::f1tenth_default();
+    s.camera.intrinsics.fx = 500.0;
+    s.camera.intrinsics.fy = 500.0;
+    s.mount = CameraMount {
+        x: 1.5,
+        y: 0.0,
+        height: 1.3,
+        roll: 0.0,
+        pitch: 8f64.to_radians(),
+        yaw: 0.0,
+    };
+    s
+}
+
+/// The lane detector for [`full_size_synth`] on a 3.6 m lane: bird's-eye grid
+/// 7–27 m ahead, ±5 m, 20 px/m; windows for a 72 px (3.6 m) lane; ROI far
+/// edge `clamp(15 + 1.0 v, 15, 27)` m; lane width 2.5–5 m.
+pub fn full_size_pipeline() -> PipelineConfig {
+    let synth = full_size_synth();
+    let mut p = PipelineConfig::synthetic_f1tenth();
+    p.geometry.birds_eye = BirdsEye::Mount {
+        camera: synth.camera,
+        mount: synth.mount,
+        grid: BirdsEyeGrid {
+            x_near: 7.0,
+            x_far: 27.0,
+            y_left: 5.0,
+            y_right: -5.0,
+            px_per_m: 20.0,
+        },
+    };
+    p.windows = WindowConfig {
+        margin_px: 12,
+        min_pixels: 15,
+        lane_width_px_prior: 72.0,
+        min_separation_px: 36,
+        ..p.windows
+    };
+    p.roi = RoiConfig {
+        d0: 15.0,
+        t_preview: 1.0,
+        d_min: 15.0,
+        d_max: 27.0,
+    };
+    p.tracker = TrackerConfig {
+        search_margin_px: 10,
+        min_line_pixels: 40,
+        full_confidence_pixels: 600,
+        lane_width_nominal: 3.6,
+        lane_width_min: 2.5,
+        lane_width_max: 5.0,
+        max_width_variation: 0.8,
+        max_curvature: 0.2,
+        ..p.tracker
+    };
+    p
+}
+
 impl CameraConfig {
-    /// The camera of the given scale (or `synth` when set), with this
-    /// config's sensor noise.
-    pub fn synth_for(&self, scale: Scale) -> SynthConfig {
-        let mut s = self.synth.clone().unwrap_or_else(|| match scale {
-            Scale::Tenth => SynthConfig::f1tenth_default(),
-            Scale::Full => SynthConfig::monosim(),
-        });
+    /// The camera (or `synth` when set) with this config's sensor noise. The
+    /// presets: 1:10 → `SynthConfig::f1tenth_default`; full size on a lane
+    /// narrower than 1.5 m (the monosim track) → `SynthConfig::monosim`, the
+    /// original authors' camera; other full-size roads → [`full_size_synth`].
+    pub fn synth_for(&self, scale: Scale, lane_width: f64) -> SynthConfig {
+        let mut s = self
+            .synth
+            .clone()
+            .unwrap_or_else(|| match preset(scale, lane_width) {
+                0 => SynthConfig::f1tenth_default(),
+                1 => SynthConfig::monosim(),
+                _ => full_size_synth(),
+            });
         s.sensor_noise_std = self.sensor_noise_std;
         s
     }
 
-    /// The lane detector of the given scale (or `pipeline` when set).
-    pub fn pipeline_for(&self, scale: Scale) -> PipelineConfig {
-        self.pipeline.clone().unwrap_or_else(|| match scale {
-            Scale::Tenth => PipelineConfig::synthetic_f1tenth(),
-            Scale::Full => PipelineConfig::monosim(),
-        })
+    /// The lane detector (or `pipeline` when set) matching
+    /// [`CameraConfig::synth_for`]'s preset: `PipelineConfig::synthetic_f1tenth`,
+    /// `PipelineConfig::monosim` or [`full_size_pipeline`].
+    pub fn pipeline_for(&self, scale: Scale, lane_width: f64) -> PipelineConfig {
+        self.pipeline
+            .clone()
+            .unwrap_or_else(|| match preset(scale, lane_width) {
+                0 => PipelineConfig::synthetic_f1tenth(),
+                1 => PipelineConfig::monosim(),
+                _ => full_size_pipeline(),
+            })
     }
 }
 

@@ -6,8 +6,9 @@
 //! acceleration) with the scenario's car parameters, integrated by RK4 at
 //! `ceil(plant_rate_hz / control_rate_hz)` steps per control period. The
 //! controller's steering angle is held over the period and goes through a
-//! `SteeringActuator` (delay, first-order lag, rate and angle limits from the
-//! car's parameters) each plant step; the actuator's new angle gives the
+//! `SteeringActuator` each plant step: pure delay `steer_delay_s`, a
+//! first-order servo lag `steer_time_constant_s`, and the car's rate and
+//! angle limits; the actuator's new angle gives the
 //! plant's steering-rate input. Longitudinal: a P loop `a = speed_kp (v* − v)`
 //! clamped to ±`accel_limit`, with `v*` the scenario's speed profile at the
 //! car's arc length (or the `speed` override); with
@@ -84,12 +85,17 @@ pub struct SimConfig {
     pub speed_source: SpeedSource,
     /// Open roads end this many lane widths before the centre line's end (≥ 0).
     pub end_margin_lane_widths: f64,
+    /// Time constant of the steering servo's first-order lag, s (≥ 0).
+    pub steer_time_constant_s: f64,
+    /// Pure delay of the steering command, s (≥ 0; rounded to plant steps).
+    pub steer_delay_s: f64,
 }
 
 impl Default for SimConfig {
     /// Camera in the loop, 30 Hz control, 180 Hz plant, seed 0, the
     /// scenario's speed and duration, `speed_kp` 2 1/s, ±3 m/s², end margin 6
-    /// lane widths.
+    /// lane widths, a steering servo with 0.08 s lag behind a 0.02 s delay
+    /// (a hobby servo and the command path of a 1:10 car).
     fn default() -> Self {
         Self {
             perception: PerceptionConfig::default(),
@@ -102,6 +108,8 @@ impl Default for SimConfig {
             accel_limit: 3.0,
             speed_source: SpeedSource::Scenario,
             end_margin_lane_widths: 6.0,
+            steer_time_constant_s: 0.08,
+            steer_delay_s: 0.02,
         }
     }
 }
@@ -139,6 +147,16 @@ impl SimConfig {
                 "end_margin_lane_widths must be finite and ≥ 0, got {}",
                 self.end_margin_lane_widths
             )));
+        }
+        for (name, v) in [
+            ("steer_time_constant_s", self.steer_time_constant_s),
+            ("steer_delay_s", self.steer_delay_s),
+        ] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(TestbedError::config(format!(
+                    "{name} must be finite and in [0, 1] s, got {v}"
+                )));
+            }
         }
         self.perception.validate()
     }
@@ -181,13 +199,13 @@ struct Camera {
 
 impl Camera {
     fn new(c: &CameraConfig, scenario: &Scenario, seed: u64) -> Result<Self, TestbedError> {
-        let mut synth = c.synth_for(scenario.scale);
+        let lw = scenario.road.lane_width;
+        let mut synth = c.synth_for(scenario.scale, lw);
         synth.seed = seed;
         let ground = scenario.road()?.ground()?;
         let cam = SynthCamera::new(synth, ground)?;
-        let pipe = LanePipeline::new(c.pipeline_for(scenario.scale))?;
+        let pipe = LanePipeline::new(c.pipeline_for(scenario.scale, lw))?;
         let frame = RgbImage::new(cam.width(), cam.height());
-        let lw = scenario.road.lane_width;
         let range = c.reference_range_m.unwrap_or((-0.5 * lw, 6.0 * lw));
         let n = c.reference_points;
         Ok(Self {
@@ -238,7 +256,6 @@ pub fn run_with(
     scenario.validate()?;
     let params = scenario.vehicle();
     let plant = SingleTrack::try_new(params)?;
-    let mut act = SteeringActuator::new(SteeringConfig::from_params(&params))?;
     let path = scenario.path()?;
     let lw = scenario.road.lane_width;
     let v_nom = cfg.nominal_speed(scenario);
@@ -248,6 +265,11 @@ pub fn run_with(
         .ceil()
         .max(1.0) as usize;
     let h = dt / substeps as f64;
+    let mut act = SteeringActuator::new(SteeringConfig {
+        time_constant: cfg.steer_time_constant_s,
+        delay_steps: (cfg.steer_delay_s / h).round() as usize,
+        ..SteeringConfig::from_params(&params)
+    })?;
     let duration = cfg.duration_s.unwrap_or(scenario.duration_s);
     let n_steps = (duration / dt).round() as usize;
     let end_s = path.length() - cfg.end_margin_lane_widths * lw;
