@@ -13,6 +13,15 @@
 //!   `null` reads back as NaN (see [`crate::report`] for the schema).
 //! - Units are those of the inputs: e.g. `rms` of a lateral error in m is in
 //!   m, `rms_rate` of a steering angle in rad over times in s is in rad/s.
+//!
+//! ```
+//! use testbed::metrics::{percentile, rms, rms_rate, total_variation};
+//! assert_eq!(rms(&[3.0, -4.0, f64::NAN]), 12.5f64.sqrt()); // the NaN is skipped
+//! assert_eq!(total_variation(&[0.0, 1.0, -1.0]), 3.0); // rad for a steering angle
+//! assert_eq!(rms_rate(&[0.0, 1.0, 3.0], &[0.0, 0.5, 1.5]), 2.0); // per second
+//! assert_eq!(percentile(&[4.0, 1.0, 3.0, 2.0], 50.0), 2.5);
+//! assert!(percentile(&[], 50.0).is_nan());
+//! ```
 
 use serde::{Deserialize, Serialize};
 

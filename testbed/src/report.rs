@@ -101,10 +101,12 @@ fn num(v: f64) -> String {
 /// units in the header.
 pub fn markdown_table(summary: &Summary) -> String {
     let mut s = String::new();
-    let noise = summary
-        .noise
-        .map(|n| format!(", noise {}", num(n)))
-        .unwrap_or_default();
+    let noise = match (summary.noise, summary.perception.as_str()) {
+        (Some(n), "truth") => format!(", lateral noise {} m", num(n)),
+        (Some(n), "camera") => format!(", sensor noise {} grey levels", num(n)),
+        (Some(n), _) => format!(", noise {}", num(n)),
+        (None, _) => String::new(),
+    };
     let _ = writeln!(
         s,
         "### {} — {} perception — {} m/s{} — seed {}\n",
@@ -177,6 +179,13 @@ pub fn write_file(path: &Path, text: &str) -> Result<(), TestbedError> {
 }
 
 /// The CSV text of a time series: header [`CSV_COLUMNS`], one line per row.
+///
+/// ```
+/// use testbed::record::TimeSeries;
+/// use testbed::report::{csv_string, CSV_COLUMNS};
+/// let csv = csv_string(&TimeSeries::default());
+/// assert_eq!(csv, format!("{}\n", CSV_COLUMNS.join(",")));
+/// ```
 pub fn csv_string(ts: &TimeSeries) -> String {
     let mut s = String::with_capacity(160 * (ts.len() + 1));
     s.push_str(&CSV_COLUMNS.join(","));

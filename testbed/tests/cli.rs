@@ -395,3 +395,43 @@ fn bad_arguments_fail_with_a_helpful_message() {
         &["noise"],
     );
 }
+
+#[test]
+fn seed_experiment_json_has_summaries_and_comparisons() {
+    let dir = tempfile::tempdir().unwrap();
+    let v = json(&[
+        "--perception",
+        "truth",
+        "--duration",
+        "1",
+        "--no-series",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(
+        v["schema_version"].as_u64(),
+        Some(u64::from(testbed::metrics::SCHEMA_VERSION))
+    );
+    let scen: Vec<&str> = v["summaries"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["scenario"].as_str().unwrap())
+        .collect();
+    assert_eq!(scen, ["straight", "lane-change"]);
+    let c = v["comparisons"].as_array().unwrap();
+    assert_eq!(c.len(), 3);
+    assert_eq!(c[2]["scope"], "all");
+    assert_eq!(c[2]["candidate"], "mpc");
+    assert_eq!(c[2]["baseline"], "pid");
+    assert!(c[2]["rmse_lateral_reduction_pct"].is_number());
+    assert!(c[2]["yaw_smoothness_ratio"].is_number());
+    // --no-series: JSON and report only.
+    let mut files: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    files.sort();
+    assert_eq!(files, ["comparison.json", "report.md", "summary.json"]);
+}
