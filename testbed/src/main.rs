@@ -8,7 +8,9 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::error::ErrorKind;
+use clap::parser::ValueSource;
+use clap::{Args, CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use serde::Serialize;
 
 use testbed::controllers::ControllerKind;
@@ -32,7 +34,7 @@ use testbed::TestbedError;
 /// Exit status: 0 on success, 1 when an experiment fails, 2 for bad
 /// arguments.
 #[derive(Debug, Parser)]
-#[command(name = "testbed", version, args_conflicts_with_subcommands = true)]
+#[command(name = "testbed", version)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -283,8 +285,36 @@ fn out(text: &str) {
     let _ = o.flush();
 }
 
+/// Parses the command line; seed-experiment options given together with a
+/// subcommand are a usage error (they would be ignored), global ones
+/// (`--json`, `--jobs`) are fine before or after the subcommand.
+fn parse() -> Cli {
+    let mut cmd = Cli::command();
+    let matches = cmd.clone().get_matches();
+    if let Some((sub, _)) = matches.subcommand() {
+        let misplaced: Vec<String> = cmd
+            .get_arguments()
+            .filter(|a| !a.is_global_set())
+            .filter(|a| matches.value_source(a.get_id().as_str()) == Some(ValueSource::CommandLine))
+            .filter_map(|a| a.get_long().map(|l| format!("--{l}")))
+            .collect();
+        if !misplaced.is_empty() {
+            cmd.error(
+                ErrorKind::ArgumentConflict,
+                format!(
+                    "{}: seed-experiment option given with `{sub}`; \
+                     options of `{sub}` go after it (see `testbed {sub} --help`)",
+                    misplaced.join(", ")
+                ),
+            )
+            .exit();
+        }
+    }
+    Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = parse();
     match real_main(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -54,6 +54,9 @@ fn list_names_every_scenario_controller_and_perception() {
     assert_eq!(names("scenarios"), testbed::scenario::Scenario::BUILTIN);
     assert_eq!(names("controllers"), CONTROLLERS);
     assert_eq!(names("perceptions"), ["truth", "camera"]);
+    // Global options go before or after the subcommand.
+    assert_eq!(json(&["--json", "list"]), v);
+    assert_eq!(json(&["--jobs", "1", "list", "--json"]), v);
 }
 
 #[test]
@@ -353,6 +356,21 @@ fn bad_arguments_fail_with_a_helpful_message() {
     );
     fails(&["run", "--controller", "mpc"], 2, &["--scenario"]);
     fails(&["fly"], 2, &["fly"]);
+    // a seed-experiment option before a subcommand would be ignored: refused
+    fails(&["--seed", "3", "list"], 2, &["--seed", "list"]);
+    fails(
+        &[
+            "--out",
+            "x",
+            "run",
+            "--scenario",
+            "straight",
+            "--controller",
+            "pid",
+        ],
+        2,
+        &["--out", "testbed run --help"],
+    );
     fails(
         &[
             "run",
