@@ -17,8 +17,9 @@
 //! | [`Scale::Tenth`] | `VehicleParams::f1tenth` (0.31 m wide, min turning radius ≈ 0.74 m) | 0.8 m (`RoadStyle::f1tenth`) | 1.5 m/s |
 //! | [`Scale::Full`] | `VehicleParams::ford_escort` (1.674 m wide) | 3.6 m ([`full_size_style`]) | 15 m/s |
 //!
-//! except `double-lane-change` (lane width from the ISO 3888-1 gates) and
-//! `monosim-track` (the original authors' track and speed, see its builder).
+//! except `monosim-track` (the original authors' track and speed, see its
+//! builder); `double-lane-change` also carries the ISO 3888-1 gate widths
+//! in [`Scenario::lane_width_profile`].
 //!
 //! Every open built-in road has the same layout along the centre line:
 //! a run-in of 2 lane widths behind the car's start (`initial.s` = 2 lane
@@ -222,7 +223,7 @@ pub struct Scenario {
     /// width m)` pairs, `s` strictly increasing, piecewise-linear and constant
     /// beyond the ends (see [`Scenario::lane_width_at`]). `None`: the
     /// rendered `road.lane_width` everywhere. Only `double-lane-change` sets
-    /// it (the ISO 3888-1 gate widths).
+    /// it (the ISO 3888-1 gate widths; its painted lane is wider).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lane_width_profile: Option<Vec<(f64, f64)>>,
 }
@@ -814,18 +815,23 @@ impl Scenario {
     /// sections 1, 3, 5, 6 and a cosine blend in 2 and 4 (peak curvature
     /// 0.276 / 0.0276 1/m in section 4: 0.62 m/s² at 1.5 m/s, 6.2 m/s² =
     /// 0.63 g at 15 m/s — severe, as the test intends). A straight approach
-    /// (4 m / 40 m) precedes section 1 and a run-out of 15 nominal lane
-    /// widths (12 m / 54 m) follows section 6.
+    /// (4 m / 40 m) precedes section 1 and a run-out of 15 lane widths
+    /// (12 m / 54 m) follows section 6.
     ///
-    /// Rendering uses one lane width, the narrowest gate (section 1:
-    /// 0.366 m / 2.091 m); [`Scenario::lane_width_profile`] carries the gate
-    /// widths for departure checks: section 1's width up to its end, linear
-    /// blends across the transitions, section 3's width in section 3 and
-    /// section 5's width from section 5 on.
+    /// The painted lane (`road`) is the scale's nominal lane, 0.8 m / 3.6 m,
+    /// whose centre line follows the gates; the gate widths are in
+    /// [`Scenario::lane_width_profile`] (use [`Scenario::lane_width_at`] for
+    /// departure checks): section 1's width up to its end, linear blends
+    /// across the transitions, section 3's width in section 3 and section
+    /// 5's width from section 5 on. The narrowest gate (0.366 m at 1:10) is
+    /// not painted because the camera pipelines only accept lanes of
+    /// 0.5–1.2 m (1:10 preset): painted at 0.366 m the 1:10 camera loses the
+    /// lane and the car settles 0.22 m off the centre line.
     pub fn double_lane_change(scale: Scale) -> Self {
         let sp = spec(scale);
         let g = Self::dlc_geometry(scale);
-        let lw = g.width_1.min(g.width_3).min(g.width_5);
+        // Rendered lane: the scale's nominal lane (see the doc comment).
+        let lw = sp.lane;
         let [l1, l2, l3, l4, l5, l6] = g.section_lengths.map(num);
         let kmax = g.offset * PI * PI / (2.0 * l4.min(l2).powi(2));
         let mut pen = pen_for(lw, sp.approach, (lw / 4.0).min(1.0 / (20.0 * kmax)));
@@ -839,10 +845,24 @@ impl Scenario {
         pen.shift(l4, -g.offset);
         let e4 = pen.s;
         pen.line(l5 + l6);
-        // Run-out in the scale's nominal lane widths (the gates are narrower
-        // than the lane the camera's view distance is set for).
-        let run_out = RUN_OUT_LANE_WIDTHS * lw.max(sp.lane);
+        let run_out = RUN_OUT_LANE_WIDTHS * lw;
         pen.line(run_out);
+        // Section ends in the arc length of the spline path the simulator
+        // uses (the polyline's lengths differ by ~1e-4 m).
+        let [x1, x2, x3, x4] = [l1, l1 + l2, l1 + l2 + l3, l1 + l2 + l3 + l4];
+        let ends = [
+            (x1, 0.0, e1),
+            (x2, g.offset, e2),
+            (x3, g.offset, e3),
+            (x4, 0.0, e4),
+        ];
+        let spline = Path::from_waypoints(&pen.pts, false).ok();
+        let [e1, e2, e3, e4] = ends.map(|(x, y, s_poly)| {
+            spline
+                .as_ref()
+                .and_then(|p| p.project(x, y, 0.0, Some(s_poly)).ok())
+                .map_or(s_poly, |f| f.s)
+        });
         let profile = vec![
             (0.0, g.width_1),
             (e1, g.width_1),
@@ -858,7 +878,7 @@ impl Scenario {
         let mut sc = Self::open_road(
             "double-lane-change",
             format!(
-                "ISO 3888-1 double lane change for a {w} m wide car: sections {l1}/{l2}/{l3}/{l4}/{l5}/{l6} m from x = 0 (section 1 starts at s = {s1:.2} m), offset {o} m left in section 3, gate widths {a:.3}/{b:.3}/{c:.3} m (rendered lane {lw:.3} m), {ap} m approach, {ro:.1} m run-out, {v} m/s (peak a_y {ay:.2} m/s² in section 4)",
+                "ISO 3888-1 double lane change for a {w} m wide car: sections {l1}/{l2}/{l3}/{l4}/{l5}/{l6} m from x = 0 (section 1 starts at s = {s1:.2} m), offset {o} m left in section 3, gate widths {a:.3}/{b:.3}/{c:.3} m (lane_width_profile; rendered lane {lw} m), {ap} m approach, {ro:.1} m run-out, {v} m/s (peak a_y {ay:.2} m/s² in section 4)",
                 w = g.vehicle_width,
                 o = num(g.offset),
                 ay = sp.speed * sp.speed * kmax,

@@ -107,7 +107,7 @@ fn every_builtin_validates_and_builds_path_and_road() {
                 sc.duration_s
             );
         }
-        if sc.name != "monosim-track" && sc.name != "double-lane-change" {
+        if sc.name != "monosim-track" {
             let (lw_expected, _, v) = layout(sc.scale);
             assert_eq!(lw, lw_expected, "{what}");
             assert_eq!(sc.speed, SpeedProfile::Constant(v), "{what}");
@@ -294,11 +294,13 @@ fn double_lane_change_matches_iso_3888_1() {
         assert!((g.width_1 - widths[0]).abs() < 1e-12);
         assert!((g.width_3 - widths[1]).abs() < 1e-12);
         assert!((g.width_5 - widths[2]).abs() < 1e-12);
-        // Rendered lane: the narrowest gate.
-        assert!((sc.road.lane_width - widths[0]).abs() < 1e-12);
+        // Painted lane: the scale's nominal lane (the gates are in the profile).
+        assert_eq!(sc.road.lane_width, layout(scale).0);
         let path = sc.path().unwrap();
         let off = 3.5 * k;
-        // Gate sections: [x0, x1], centre y, width.
+        // Gate sections: [x0, x1], centre y, width. (The spline through the
+        // vertices smooths the curvature steps at the section ends: 0.1 % of
+        // a lane width.)
         let gates = [
             (0.0, 15.0 * k, 0.0, widths[0]),
             (45.0 * k, 70.0 * k, off, widths[1]),
@@ -309,7 +311,7 @@ fn double_lane_change_matches_iso_3888_1() {
                 let x = x0 + (x1 - x0) * i as f64 / 20.0;
                 let f = path.project(x, y, 0.0, None).unwrap();
                 assert!(
-                    f.e_y.abs() < 1e-3 * k,
+                    f.e_y.abs() < 1e-3 * sc.road.lane_width,
                     "gate at x = {x}: centre line off by {}",
                     f.e_y
                 );
@@ -329,7 +331,7 @@ fn double_lane_change_matches_iso_3888_1() {
         for (xm, y) in [(30.0 * k, off / 2.0), (82.5 * k, off / 2.0)] {
             let f = path.project(xm, y, 0.0, None).unwrap();
             assert!(
-                f.e_y.abs() < 1e-3 * k,
+                f.e_y.abs() < 1e-3 * sc.road.lane_width,
                 "transition midpoint off by {}",
                 f.e_y
             );
