@@ -990,7 +990,7 @@ impl Scenario {
     /// The monosim track scaled by `factor` (∈ [0.1, 1]) for the 1:10 car
     /// (`Scale::Tenth`, 0.8 m lane): lap 356.6·factor m, minimum radius of
     /// curvature 4.92·factor m (drivable by the 1:10 car, min turning radius
-    /// ≈ 0.74 m, for factor ≥ 0.15), speed 2.5 √factor m/s rounded to
+    /// ≈ 0.74 m, for factor ≥ 0.16), speed 2.5 √factor m/s rounded to
     /// 0.05 m/s (Froude scaling of the authors' 2.5 m/s), start at the
     /// scaled authors' pose, one lap. `monosim_track_scaled(0.1)` equals
     /// `monosim_track(Scale::Tenth)` apart from the name.

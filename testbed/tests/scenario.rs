@@ -112,12 +112,14 @@ fn every_builtin_validates_and_builds_path_and_road() {
             assert_eq!(lw, lw_expected, "{what}");
             assert_eq!(sc.speed, SpeedProfile::Constant(v), "{what}");
         }
-        assert_eq!(
-            sc.lane_width_at(1.0),
-            sc.lane_width_profile
-                .as_ref()
-                .map_or(lw, |_| sc.lane_width_at(1.0))
-        );
+        // Without a profile the departure width is the painted lane.
+        if sc.lane_width_profile.is_none() {
+            for s in [-1.0, 0.0, 0.5 * l, l, l + 5.0] {
+                assert_eq!(sc.lane_width_at(s), lw, "{what}");
+            }
+        } else {
+            assert_eq!(sc.name, "double-lane-change");
+        }
     }
 }
 
