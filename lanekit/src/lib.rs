@@ -24,6 +24,7 @@
 //! - [`pipeline`]: the configured per-frame chain and the [`search::LaneEstimate`] output;
 //! - [`synth`]: a synthetic camera rendering flat roads (the ground truth of the tests).
 
+pub mod arc;
 pub mod camera;
 pub mod color;
 mod error;

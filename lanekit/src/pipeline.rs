@@ -23,11 +23,12 @@
 
 use image::{GrayImage, Rgb, RgbImage};
 
-use crate::color::ColorChannel;
-use crate::filter::{FilterScratch, ThresholdConfig};
+use crate::color::{channel_into, ColorChannel};
+use crate::filter::{gaussian_blur_into, FilterScratch, ThresholdConfig};
 use crate::geometry::{perspective_transform, BirdsEyeGrid};
 use crate::search::{
-    LaneEstimate, LaneTracker, MetricMap, RoiConfig, Side, TrackerConfig, Window, WindowConfig,
+    LaneEstimate, LaneModel, LaneTracker, MetricMap, RoiConfig, Side, TrackerConfig, Window,
+    WindowConfig,
 };
 use crate::synth::SynthConfig;
 use crate::warp::{BirdsEye, GeometryChain, RemapTable};
@@ -110,7 +111,7 @@ impl PipelineConfig {
     /// degree 2; tracker widths 0.5..1.2 m.
     pub fn synthetic_f1tenth() -> Self {
         let grid = BirdsEyeGrid {
-            x_near: 0.8,
+            x_near: 0.4,
             x_far: 2.6,
             y_left: 1.0,
             y_right: -1.0,
@@ -141,7 +142,7 @@ impl PipelineConfig {
                 second: None,
             },
             windows: WindowConfig {
-                n_windows: 9,
+                n_windows: 12,
                 margin_px: 12,
                 min_pixels: 15,
                 lane_width_px_prior: 80.0,
@@ -150,9 +151,9 @@ impl PipelineConfig {
                 min_base_count: 5,
             },
             roi: RoiConfig {
-                d0: 1.6,
+                d0: 2.0,
                 t_preview: 0.4,
-                d_min: 1.5,
+                d_min: 1.8,
                 d_max: 2.6,
             },
             tracker: TrackerConfig {
@@ -214,9 +215,9 @@ impl PipelineConfig {
                 min_base_count: 5,
             },
             roi: RoiConfig {
-                d0: 4.0,
+                d0: 5.0,
                 t_preview: 1.0,
-                d_min: 4.0,
+                d_min: 5.0,
                 d_max: 6.6,
             },
             tracker: TrackerConfig {
@@ -352,6 +353,9 @@ impl PipelineConfig {
                 max_curvature: 0.1,
                 // Painted lines are 10-15 bird's-eye px wide (RMS 3-4 px alone).
                 parallel_max_rms_px: 10.0,
+                // Highway curves (R > 100 m) move a line under one pixel per
+                // row here: the slope prediction would only add jitter.
+                window_slope_prediction: false,
                 ..TrackerConfig::default()
             },
             poly_degree: 2,
@@ -424,6 +428,10 @@ pub struct LanePipeline {
     binary: GrayImage,
     valid: GrayImage,
     scratch: FilterScratch,
+    /// Blurred threshold channel (intensity weights of the arc fit).
+    intensity: GrayImage,
+    /// The unblurred channel, scratch for `intensity`.
+    channel: GrayImage,
     tracker: LaneTracker,
     row_top: u32,
     speed: f64,
@@ -464,6 +472,8 @@ impl LanePipeline {
             binary: GrayImage::new(w, h),
             valid,
             scratch: FilterScratch::new(),
+            intensity: GrayImage::new(w, h),
+            channel: GrayImage::new(w, h),
             tracker,
             row_top: 0,
             speed: 0.0,
@@ -474,6 +484,7 @@ impl LanePipeline {
             .threshold
             .apply_into(birds, p.cfg.order, &mut p.scratch, binary)?;
         p.row_top = p.cfg.roi.top_row(0.0, &p.map, h)?;
+        p.update_intensity()?;
         Ok(p)
     }
 
@@ -512,7 +523,35 @@ impl LanePipeline {
             .cfg
             .roi
             .top_row(speed_mps, &self.map, self.binary.height())?;
-        self.tracker.update(&self.binary, &self.map, self.row_top)
+        let weighted = self.update_intensity()?;
+        let intensity = weighted.then_some((&self.intensity, self.cfg.threshold.threshold));
+        self.tracker
+            .update_with_intensity(&self.binary, intensity, &self.map, self.row_top)
+    }
+
+    /// Whether the arc fit is weighted by intensity: the tracker asks for it,
+    /// the lane model is the arc, and the threshold has a single channel.
+    fn intensity_weighted(&self) -> bool {
+        let t = &self.cfg.tracker;
+        t.intensity_weights && t.lane_model == LaneModel::Arc && self.cfg.threshold.second.is_none()
+    }
+
+    /// Computes the blurred threshold channel of the bird's-eye image into
+    /// `intensity` when [`Self::intensity_weighted`]; returns whether it did.
+    fn update_intensity(&mut self) -> Result<bool, LaneError> {
+        if !self.intensity_weighted() {
+            return Ok(false);
+        }
+        let th = &self.cfg.threshold;
+        channel_into(&self.birds, self.cfg.order, th.channel, &mut self.channel)?;
+        gaussian_blur_into(
+            &self.channel,
+            th.blur_ksize,
+            th.blur_sigma,
+            &mut self.scratch,
+            &mut self.intensity,
+        )?;
+        Ok(true)
     }
 
     /// Forgets the tracking history (e.g. after a jump in the scene).
@@ -548,6 +587,13 @@ impl LanePipeline {
     /// The last binary bird's-eye mask (0/255).
     pub fn binary(&self) -> &GrayImage {
         &self.binary
+    }
+
+    /// The last blurred threshold channel of the bird's-eye image, whose
+    /// excess over the threshold weights the arc fit's pixels (all zero when
+    /// intensity weighting is off, see [`TrackerConfig::intensity_weights`]).
+    pub fn intensity(&self) -> &GrayImage {
+        &self.intensity
     }
 
     /// Where the bird's-eye image sees the camera frame, shrunk by the blur

@@ -30,6 +30,7 @@
 
 use image::GrayImage;
 
+use crate::arc::{fit_concentric_weighted, ArcFitOptions, ConcentricFit, LaneArc};
 use crate::LaneError;
 
 /// Largest supported polynomial degree.
@@ -860,7 +861,9 @@ pub fn sliding_windows(
 ///
 /// The histogram of the lowest `histogram_fraction` of that region gives the
 /// bases ([`lane_bases`]; a side missing there is looked for in the histogram
-/// of the whole region); `n_windows` windows of half width `margin_px` are
+/// of the whole region, which also re-decides the side of a lone base when it
+/// shows a pair containing it);
+/// `n_windows` windows of half width `margin_px` are
 /// stacked from the bottom up; every non-zero pixel inside is collected, and
 /// when a window holds at least `min_pixels` the next one is centred on their
 /// mean column, otherwise it continues with the last shift between two
@@ -871,6 +874,24 @@ pub fn sliding_windows_into(
     binary: &GrayImage,
     cfg: &WindowConfig,
     row_top: u32,
+    out: &mut SlidingResult,
+) -> Result<(), LaneError> {
+    sliding_windows_predict_into(binary, cfg, row_top, false, out)
+}
+
+/// [`sliding_windows_into`] with optional slope prediction: with `predict`,
+/// a window that follows another recentred window is placed at the LINEAR
+/// EXTRAPOLATION of the last two window means (`2 m_k − m_{k−1}`, the step
+/// clamped to `2 margin_px`) instead of the last mean, so the stack keeps up
+/// with a line that crosses the image at a steep angle (a tight curve in
+/// the bird's-eye view: the inner line of an R = 2 m bend at 1:10 moves
+/// ~1.3 px sideways per row, more than a window's half width per window).
+/// Without `predict` this is exactly [`sliding_windows_into`].
+pub fn sliding_windows_predict_into(
+    binary: &GrayImage,
+    cfg: &WindowConfig,
+    row_top: u32,
+    predict: bool,
     out: &mut SlidingResult,
 ) -> Result<(), LaneError> {
     cfg.validate()?;
@@ -886,8 +907,21 @@ pub fn sliding_windows_into(
         // retry over the whole search region for the missing side(s).
         histogram_into(binary, row_top, &mut out.histogram);
         let (l2, r2) = lane_bases(&out.histogram, cfg);
+        let near = |a: Option<u32>, b: u32| a.is_some_and(|a| a.abs_diff(b) <= cfg.margin_px);
         match (lb, rb) {
             (None, None) => (lb, rb) = (l2, r2),
+            // The whole region shows a pair one of whose bases is the one
+            // found near the car: the pair also tells that base's side (a
+            // lone line is otherwise assigned by the image's centre column).
+            (Some(b), None) | (None, Some(b))
+                if l2.is_some() && r2.is_some() && (near(l2, b) || near(r2, b)) =>
+            {
+                if near(l2, b) {
+                    (lb, rb) = (Some(b), r2);
+                } else {
+                    (lb, rb) = (l2, Some(b));
+                }
+            }
             (Some(l), None) => rb = r2.filter(|&r| r >= l + cfg.min_separation_px.max(1)),
             (None, Some(r)) => lb = l2.filter(|&l| l + cfg.min_separation_px.max(1) <= r),
             _ => {}
@@ -950,8 +984,13 @@ pub fn sliding_windows_into(
                     Some(m) => mean - m,
                     None => 0.0,
                 };
+                let had_trend = last_mean.is_some();
                 last_mean = Some(mean);
                 x_cur = mean;
+                if predict && had_trend {
+                    let lim = 2.0 * cfg.margin_px as f64;
+                    x_cur += shift.clamp(-lim, lim);
+                }
             } else {
                 last_mean = None;
                 x_cur += shift;
@@ -1064,6 +1103,16 @@ pub struct LaneEstimate {
     pub right_pixels: usize,
     /// Distance ahead at which the scalars are evaluated (m).
     pub reference_x: f64,
+    /// The centre line as a circular arc ([`LaneModel::Arc`]: the concentric
+    /// fit of both lines, or of the one line seen shifted by the lane
+    /// width), described relative to the vehicle origin: `offset` (m, origin
+    /// left of the arc +), `heading` (rad, the arc's tangent at the foot of
+    /// the perpendicular from the origin), `curvature` (1/m, left +). When
+    /// present the scalars above come from it and [`Self::sample_center`]
+    /// samples it. `None` with [`LaneModel::Polynomial`], when the arc fit
+    /// fails its checks (the polynomial scalars are reported then), or when
+    /// the lane is lost.
+    pub center_arc: Option<LaneArc>,
 }
 
 impl LaneEstimate {
@@ -1072,7 +1121,21 @@ impl LaneEstimate {
     /// heading being the centre line's direction `atan(y'(x))`. Returns the
     /// number of points written: `out.len()`, or 0 (output untouched) when
     /// there is no centre line or `x0`/`dx` are not finite.
+    ///
+    /// With an arc centre line ([`Self::center_arc`]) the samples lie exactly
+    /// on the arc ([`LaneArc::sample_x`]), also before and beyond the
+    /// observed region; past the arc's extreme in `x` (a bend turning more
+    /// than 90° from the car's heading) sampling continues along the arc in
+    /// arc-length steps of `|dx|`, so there `out[i][0]` is the sample's true
+    /// `x`, not `x0 + i dx`. Otherwise the polynomial [`Self::center`] is
+    /// evaluated.
     pub fn sample_center(&self, x0: f64, dx: f64, out: &mut [[f64; 4]]) -> usize {
+        if let Some(a) = self.center_arc {
+            let n = a.sample_x(x0, dx, out);
+            if n > 0 || !(x0.is_finite() && dx.is_finite()) {
+                return n;
+            }
+        }
         let Some(c) = self.center else { return 0 };
         if !(x0.is_finite() && dx.is_finite()) {
             return 0;
@@ -1144,8 +1207,51 @@ pub struct TrackerConfig {
     pub parallel_max_rms_px: f64,
     /// How the centre line is continued from the near edge of the search
     /// region back to `reference_x` when that lies before it (the bird's-eye
-    /// image never sees the road under the car).
+    /// image never sees the road under the car). Used by
+    /// [`LaneModel::Polynomial`] (and as the fallback of [`LaneModel::Arc`]).
     pub extrapolation: Extrapolation,
+    /// Which model gives the estimate's scalars (offset, heading, curvature,
+    /// width) and [`LaneEstimate::center_arc`]; the polynomial fields are
+    /// fitted in either case.
+    pub lane_model: LaneModel,
+    /// Options of the concentric arc fit ([`LaneModel::Arc`]).
+    pub arc_fit: ArcFitOptions,
+    /// Place each sliding window at the linear extrapolation of the last two
+    /// window centres ([`sliding_windows_predict_into`]), so the stack follows
+    /// tight curves.
+    pub window_slope_prediction: bool,
+    /// Let [`crate::pipeline::LanePipeline`] weight the arc fit's pixels by
+    /// their blurred intensity above the threshold
+    /// ([`LaneTracker::update_with_intensity`]); only with a single-channel
+    /// threshold (no `second` test).
+    pub intensity_weights: bool,
+}
+
+/// The lane model behind the estimate's scalars (see [`TrackerConfig::lane_model`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum LaneModel {
+    /// The polynomial centre line `c(x) = (left(x) + right(x))/2`, evaluated
+    /// (or continued, see [`Extrapolation`]) at `reference_x`:
+    /// `e_y = −c(x_r)`, `ψ = −atan c'(x_r)`, `κ = c''/(1 + c'²)^1.5`.
+    Polynomial,
+    /// Two concentric circular arcs (parallel lines when straight) fitted by
+    /// geometric least squares to the line pixels in metres
+    /// ([`crate::arc::fit_concentric`]): exact for straight and
+    /// constant-radius roads however tight, near-exact for clothoids, and
+    /// valid at `x = 0` without extrapolating a polynomial. With the centre
+    /// arc `(e, θ, κ)` and the reference point `P = (reference_x, 0)`:
+    /// `e_y = d(P)` (signed distance, car left of the centre line +),
+    /// `ψ = −(θ + atan2(κu, 1 − κv))` (car heading minus the arc's tangent at
+    /// the foot of the perpendicular from `P`, `(u, v)` the coordinates of `P`
+    /// along the tangent and left normal at the origin's foot), `κ` the
+    /// centre curvature, width `w` the radial distance between the lines.
+    /// The pair is accepted when `lane_width_min <= w <= lane_width_max`,
+    /// both lines' curvatures are within `max_curvature` and the RMS
+    /// geometric residual is within `parallel_max_rms_px` (converted to
+    /// metres by the lateral pixel size); otherwise the polynomial checks
+    /// and scalars are used for that frame.
+    #[default]
+    Arc,
 }
 
 /// Continuation of the centre line outside the observed region (see
@@ -1202,6 +1308,10 @@ impl Default for TrackerConfig {
             parallel_fit: true,
             parallel_max_rms_px: 4.0,
             extrapolation: Extrapolation::Arc,
+            lane_model: LaneModel::Arc,
+            arc_fit: ArcFitOptions::default(),
+            window_slope_prediction: true,
+            intensity_weights: true,
         }
     }
 }
@@ -1242,7 +1352,7 @@ impl TrackerConfig {
                 "TrackerConfig: invalid values {self:?}"
             )));
         }
-        Ok(())
+        self.arc_fit.validate()
     }
 }
 
@@ -1271,6 +1381,74 @@ pub struct LaneTracker {
     prev_confidence: f64,
     width: Option<f64>,
     estimate: LaneEstimate,
+    pts_left: Vec<[f64; 3]>,
+    pts_right: Vec<[f64; 3]>,
+    prev_arc: Option<(LaneArc, f64)>,
+}
+
+/// Per-pixel fit weight: the intensity above the threshold when an
+/// intensity image is given (at least 1), else 1.
+#[inline]
+fn pixel_weight(intensity: Option<(&GrayImage, u8)>, u: u32, v: u32) -> f64 {
+    match intensity {
+        Some((img, t)) if img.width() > u && img.height() > v => {
+            f64::from(img.get_pixel(u, v).0[0].saturating_sub(t).max(1))
+        }
+        _ => 1.0,
+    }
+}
+
+/// Collects, as weighted vehicle-frame points `[x, y, w]` (m, m, weight),
+/// the non-zero pixels of rows `row_top..height` within `margin_px` columns
+/// of the arc's graph `y(x)` ([`LaneArc::y_at`]; rows beyond the arc's
+/// extreme in `x` are skipped) into `out` (not cleared).
+fn collect_around_arc(
+    binary: &GrayImage,
+    intensity: Option<(&GrayImage, u8)>,
+    arc: &LaneArc,
+    map: &MetricMap,
+    margin_px: u32,
+    row_top: u32,
+    out: &mut Vec<[f64; 3]>,
+) {
+    let (w, h) = binary.dimensions();
+    let raw = binary.as_raw();
+    for v in row_top.min(h)..h {
+        let x = map.row_to_x(v as f64);
+        let Some((y, _)) = arc.y_at(x) else { continue };
+        let c = map.y_to_col(y);
+        let lo = (c - margin_px as f64).round();
+        let hi = (c + margin_px as f64).round() + 1.0;
+        if !(hi > 0.0 && lo < w as f64) {
+            continue;
+        }
+        let (u_lo, u_hi) = (lo.max(0.0) as u32, hi.min(w as f64) as u32);
+        let row = &raw[(v * w) as usize..((v + 1) * w) as usize];
+        for u in u_lo..u_hi {
+            if row[u as usize] != 0 {
+                out.push([x, map.col_to_y(u as f64), pixel_weight(intensity, u, v)]);
+            }
+        }
+    }
+}
+
+/// Converts pixels `[u, v]` to weighted vehicle-frame points `[x, y, w]`
+/// (m, m, [`pixel_weight`]) into `out` (cleared first; no allocation once
+/// its capacity suffices).
+fn pixels_to_points(
+    px: &[[u32; 2]],
+    intensity: Option<(&GrayImage, u8)>,
+    map: &MetricMap,
+    out: &mut Vec<[f64; 3]>,
+) {
+    out.clear();
+    out.extend(px.iter().map(|p| {
+        [
+            map.row_to_x(p[1] as f64),
+            map.col_to_y(p[0] as f64),
+            pixel_weight(intensity, p[0], p[1]),
+        ]
+    }));
 }
 
 impl LaneTracker {
@@ -1299,6 +1477,9 @@ impl LaneTracker {
             prev_confidence: 0.0,
             width: None,
             estimate: LaneEstimate::lost(cfg.reference_x, cfg.lane_width_nominal),
+            pts_left: Vec::new(),
+            pts_right: Vec::new(),
+            prev_arc: None,
         })
     }
 
@@ -1311,6 +1492,7 @@ impl LaneTracker {
         self.around_left.clear();
         self.around_right.clear();
         self.method = SearchMethod::SlidingWindows;
+        self.prev_arc = None;
         self.estimate = LaneEstimate::lost(self.cfg.reference_x, self.cfg.lane_width_nominal);
     }
 
@@ -1353,7 +1535,24 @@ impl LaneTracker {
         map: &MetricMap,
         row_top: u32,
     ) -> Result<&LaneEstimate, LaneError> {
+        self.update_with_intensity(binary, None, map, row_top)
+    }
+
+    /// [`Self::update`] with an optional intensity image `(image, threshold)`
+    /// of the same size as `binary` (e.g. the blurred channel the mask was
+    /// thresholded from): the arc fit ([`LaneModel::Arc`]) then weights each
+    /// line pixel by its intensity above the threshold (at least 1), which
+    /// makes the cross-section centroids sub-pixel accurate. An image of
+    /// another size is ignored (unit weights).
+    pub fn update_with_intensity(
+        &mut self,
+        binary: &GrayImage,
+        intensity: Option<(&GrayImage, u8)>,
+        map: &MetricMap,
+        row_top: u32,
+    ) -> Result<&LaneEstimate, LaneError> {
         let (_, h) = check_image(binary)?;
+        let intensity = intensity.filter(|(img, _)| img.dimensions() == binary.dimensions());
         map.validate()?;
         let row_top = row_top.min(h - 1);
         let x_near = map.row_to_x((h - 1) as f64);
@@ -1389,7 +1588,7 @@ impl LaneTracker {
             let l = self.fit_line(&self.around_left, map, row_top, h);
             let r = self.fit_line(&self.around_right, map, row_top, h);
             if let (Some(l), Some(r)) = (l, r) {
-                if let Some((jl, jr)) = self.joint(
+                let joint = self.joint(
                     &self.around_left,
                     &self.around_right,
                     map,
@@ -1397,15 +1596,26 @@ impl LaneTracker {
                     &r,
                     x_lo,
                     x_hi,
-                ) {
-                    result = Some((Some(jl), Some(jr), true));
+                );
+                let arc = self.arc_pair(binary, intensity, row_top, true, true, map, f64::NAN);
+                if arc.is_some() {
+                    let (jl, jr) = joint.unwrap_or((l, r));
+                    result = Some((Some(jl), Some(jr), arc));
+                } else if let Some((jl, jr)) = joint {
+                    result = Some((Some(jl), Some(jr), None));
                 } else if self.pair_ok(&l.metric, &r.metric, x_lo, x_hi) {
-                    result = Some((Some(l), Some(r), true));
+                    result = Some((Some(l), Some(r), None));
                 }
             }
         }
         if result.is_none() {
-            sliding_windows_into(binary, &self.windows, row_top, &mut self.sliding)?;
+            sliding_windows_predict_into(
+                binary,
+                &self.windows,
+                row_top,
+                self.cfg.window_slope_prediction,
+                &mut self.sliding,
+            )?;
             self.method = SearchMethod::SlidingWindows;
             let l = self.fit_line(&self.sliding.left_pixels, map, row_top, h);
             let r = self.fit_line(&self.sliding.right_pixels, map, row_top, h);
@@ -1423,10 +1633,20 @@ impl LaneTracker {
                 ),
                 _ => None,
             };
+            let arc = if l.is_some() && r.is_some() {
+                self.arc_pair(binary, intensity, row_top, true, true, map, f64::NAN)
+            } else {
+                None
+            };
             result = Some(match (l, r) {
-                _ if joint.is_some() => (joint.map(|j| j.0), joint.map(|j| j.1), true),
+                (Some(l), Some(r)) if arc.is_some() => (
+                    Some(joint.map_or(l, |j| j.0)),
+                    Some(joint.map_or(r, |j| j.1)),
+                    arc,
+                ),
+                _ if joint.is_some() => (joint.map(|j| j.0), joint.map(|j| j.1), None),
                 (Some(l), Some(r)) if self.pair_ok(&l.metric, &r.metric, x_lo, x_hi) => {
-                    (Some(l), Some(r), true)
+                    (Some(l), Some(r), None)
                 }
                 (Some(l), Some(r)) => {
                     // Inconsistent pair: keep the line closer to the previous
@@ -1440,17 +1660,93 @@ impl LaneTracker {
                         None => l.pixels >= r.pixels,
                     };
                     if keep_left {
-                        (Some(l), None, false)
+                        (Some(l), None, None)
                     } else {
-                        (None, Some(r), false)
+                        (None, Some(r), None)
                     }
                 }
-                (l, r) => (l, r, false),
+                (l, r) => (l, r, None),
             });
         }
-        let (l, r, _) = result.unwrap_or((None, None, false));
-        self.finish(l, r, x_lo, x_hi);
+        let (l, r, arc) = result.unwrap_or((None, None, None));
+        self.finish(binary, intensity, row_top, l, r, arc, map, x_lo, x_hi);
         Ok(&self.estimate)
+    }
+
+    /// The concentric arc fit ([`LaneModel::Arc`]) of the last frame's pixels
+    /// of the sides asked for (`width` is the lane width used when only one
+    /// side is given), if the model is selected and the fit passes the checks
+    /// of [`LaneModel::Arc`]. Returns the centre arc and the width.
+    ///
+    /// The window (or search-around) pixels may cut a line's cross-section
+    /// at a window edge, which biases that row's centre towards the window;
+    /// so after a first fit the pixels within `search_margin_px` of each
+    /// fitted line are collected again from the binary image (whole
+    /// cross-sections, rows `row_top..`) and the arc is refitted from them.
+    #[allow(clippy::too_many_arguments)]
+    fn arc_pair(
+        &mut self,
+        binary: &GrayImage,
+        intensity: Option<(&GrayImage, u8)>,
+        row_top: u32,
+        use_left: bool,
+        use_right: bool,
+        map: &MetricMap,
+        width: f64,
+    ) -> Option<(LaneArc, f64)> {
+        if self.cfg.lane_model != LaneModel::Arc || !(use_left || use_right) {
+            return None;
+        }
+        let (lpx, rpx) = match self.method {
+            SearchMethod::SlidingWindows => (&self.sliding.left_pixels, &self.sliding.right_pixels),
+            SearchMethod::AroundPrevious => (&self.around_left, &self.around_right),
+        };
+        if use_left {
+            pixels_to_points(lpx, intensity, map, &mut self.pts_left);
+        } else {
+            self.pts_left.clear();
+        }
+        if use_right {
+            pixels_to_points(rpx, intensity, map, &mut self.pts_right);
+        } else {
+            self.pts_right.clear();
+        }
+        // Trimming must not cut a line's own cross-section (pixels lie up to
+        // half a painted width from its centre, and cutting them by their
+        // sub-pixel phase biases the centre): floor at half the search margin.
+        let opts = ArcFitOptions {
+            trim_floor: self
+                .cfg
+                .arc_fit
+                .trim_floor
+                .max(0.5 * self.cfg.search_margin_px as f64 * map.dy_per_col.abs()),
+            ..self.cfg.arc_fit
+        };
+        let first: ConcentricFit =
+            fit_concentric_weighted(&self.pts_left, &self.pts_right, width, &opts).ok()?;
+        let margin = self.cfg.search_margin_px;
+        for (used, d, out) in [
+            (use_left, 0.5, &mut self.pts_left),
+            (use_right, -0.5, &mut self.pts_right),
+        ] {
+            out.clear();
+            if let (true, Some(line)) = (used, first.center.shifted(d * first.width)) {
+                collect_around_arc(binary, intensity, &line, map, margin, row_top, out);
+            }
+        }
+        let fit = fit_concentric_weighted(&self.pts_left, &self.pts_right, width, &opts)
+            .unwrap_or(first);
+        let both = use_left && use_right;
+        let c = &self.cfg;
+        let w = fit.width;
+        let lines_ok = [0.5 * w, -0.5 * w].iter().all(|&d| {
+            fit.center
+                .shifted(d)
+                .is_some_and(|a| a.curvature.abs() <= c.max_curvature)
+        });
+        let rms_ok = fit.rms <= c.parallel_max_rms_px * map.dy_per_col.abs();
+        let width_ok = !both || (c.lane_width_min..=c.lane_width_max).contains(&w);
+        (lines_ok && rms_ok && width_ok).then_some((fit.center, w))
     }
 
     /// The joint parallel fit of two accepted lines, if enabled, consistent
@@ -1537,7 +1833,19 @@ impl LaneTracker {
             && self.line_ok(r, x_lo, x_hi)
     }
 
-    fn finish(&mut self, l: Option<LineFit>, r: Option<LineFit>, x_lo: f64, x_hi: f64) {
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        &mut self,
+        binary: &GrayImage,
+        intensity: Option<(&GrayImage, u8)>,
+        row_top: u32,
+        l: Option<LineFit>,
+        r: Option<LineFit>,
+        arc: Option<(LaneArc, f64)>,
+        map: &MetricMap,
+        x_lo: f64,
+        x_hi: f64,
+    ) {
         let support = |f: &LineFit| {
             (f.pixels as f64 / self.cfg.full_confidence_pixels as f64).min(1.0) * f.coverage.sqrt()
         };
@@ -1569,10 +1877,20 @@ impl LaneTracker {
             ),
             (None, None) => {
                 self.prev = None;
+                self.prev_arc = None;
                 self.prev_confidence = 0.0;
                 self.estimate = LaneEstimate::lost(self.cfg.reference_x, width_now);
                 return;
             }
+        };
+        // The arc model: the pair's concentric fit, or the one line seen
+        // shifted by the current width.
+        let arc = match (arc, status) {
+            (Some(a), LaneStatus::Ok) => Some(a),
+            (_, LaneStatus::OneSide) => {
+                self.arc_pair(binary, intensity, row_top, lp > 0, rp > 0, map, width_now)
+            }
+            _ => None,
         };
         // Smoothing against the previous accepted pair.
         let a = self.cfg.smoothing;
@@ -1585,10 +1903,7 @@ impl LaneTracker {
             let x = x_lo + (x_hi - x_lo) * i as f64 / 4.0;
             wsum += left.eval(x) - right.eval(x);
         }
-        let width = wsum / 5.0;
-        if status == LaneStatus::Ok {
-            self.width = Some(width);
-        }
+        let mut width = wsum / 5.0;
         let center = left.lerp(&right, 0.5);
         let xr = self.cfg.reference_x;
         let (y_r, theta_r, kappa_r) = match self.cfg.extrapolation {
@@ -1596,6 +1911,30 @@ impl LaneTracker {
             _ => None,
         }
         .unwrap_or((center.eval(xr), center.d1(xr).atan(), center.curvature(xr)));
+        let (mut offset, mut heading_error, mut curvature) = (-y_r, -theta_r, kappa_r);
+        // Smoothing of the arc parameters, like the coefficients above.
+        let arc = arc.map(|(c, w)| match self.prev_arc {
+            Some((pc, pw)) => (
+                LaneArc {
+                    offset: (1.0 - a) * pc.offset + a * c.offset,
+                    heading: (1.0 - a) * pc.heading + a * c.heading,
+                    curvature: (1.0 - a) * pc.curvature + a * c.curvature,
+                },
+                (1.0 - a) * pw + a * w,
+            ),
+            None => (c, w),
+        });
+        if let Some((c, w)) = arc {
+            let (d, th) = c.frenet([xr, 0.0]);
+            offset = d;
+            heading_error = -th;
+            curvature = c.curvature;
+            width = w;
+        }
+        if status == LaneStatus::Ok {
+            self.width = Some(width);
+        }
+        self.prev_arc = arc;
         self.prev = Some((left, right));
         self.prev_confidence = confidence;
         self.estimate = LaneEstimate {
@@ -1604,13 +1943,14 @@ impl LaneTracker {
             left: Some(left),
             right: Some(right),
             center: Some(center),
-            lateral_offset: -y_r,
-            heading_error: -theta_r,
-            curvature: kappa_r,
+            lateral_offset: offset,
+            heading_error,
+            curvature,
             lane_width: width,
             left_pixels: lp,
             right_pixels: rp,
             reference_x: xr,
+            center_arc: arc.map(|(c, _)| c),
         };
     }
 }

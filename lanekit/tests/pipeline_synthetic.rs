@@ -87,6 +87,7 @@ fn full_size() -> Scale {
         lane_width_max: 5.0,
         max_width_variation: 0.8,
         max_curvature: 0.2,
+        intensity_weights: std::env::var("LANEKIT_NOW").is_err(),
         ..pipe.tracker
     };
     let style = RoadStyle {
@@ -165,11 +166,37 @@ fn check(
     let truth = road.lane_truth(pose).unwrap();
     let (est, _) = run(scale, &road, pose, cond, 1);
     let ctx = format!("R={radius:?} e_y={e_y:.3} psi={:.1}deg", psi.to_degrees());
-    if est.status != LaneStatus::Ok {
+    // Both lines must be measured (status Ok) where the camera sees both;
+    // where one line is (nearly) outside the image, OneSide is the right
+    // answer, and its offset and heading (from the other line and the lane
+    // width) must still meet the tolerances.
+    let (vl, vr) = visible_extent(scale, &road, pose);
+    let one_side_ok = vl.min(vr) < MIN_VISIBLE_M;
+    if std::env::var("LANEKIT_VERBOSE").is_ok() {
+        println!(
+            "  {ctx}: {:?} offset {:+.4} (truth {:+.4}) heading {:+.3} (truth {:+.3}) deg curvature {:+.4} (truth {:+.4}) width {:.4} px {}/{}",
+            est.status,
+            est.lateral_offset,
+            truth.lateral_offset,
+            est.heading_error.to_degrees(),
+            truth.heading_error.to_degrees(),
+            est.curvature,
+            truth.curvature,
+            est.lane_width,
+            est.left_pixels,
+            est.right_pixels
+        );
+    }
+    let status_ok = est.status == LaneStatus::Ok
+        || (one_side_ok && est.status == LaneStatus::OneSide);
+    if !status_ok {
         return (
             f64::NAN,
             f64::NAN,
-            Some(format!("{ctx}: status {:?}", est.status)),
+            Some(format!(
+                "{ctx}: status {:?} (lines in view over {vl:.2} m / {vr:.2} m)",
+                est.status
+            )),
         );
     }
     let off_err = (est.lateral_offset - truth.lateral_offset).abs() / lw;
@@ -190,6 +217,49 @@ fn check(
         fail = Some(format!("{ctx}: lane width {}", est.lane_width));
     }
     (off_err, head_err, fail)
+}
+
+/// Shortest stretch (m along x) of a line inside the camera image, within the
+/// search region at standstill, for the line to count as seen (see [`visible_extent`]).
+const MIN_VISIBLE_M: f64 = 0.3;
+
+/// How far (m along x) the left and right line are inside the camera image
+/// (8 px from its border, the ground-truth projection of the rendered
+/// polylines through the synthetic camera) within the standstill search
+/// region `x_near..far edge` of the bird's-eye grid.
+fn visible_extent(scale: &Scale, road: &Road, pose: [f64; 3]) -> (f64, f64) {
+    let BirdsEye::Mount { grid, .. } = scale.pipe.geometry.birds_eye else {
+        return (f64::INFINITY, f64::INFINITY);
+    };
+    let x_far = scale.pipe.roi.far_edge(0.0).unwrap().min(grid.x_far);
+    let cam = &scale.synth.camera;
+    let (w, h) = (cam.intrinsics.width as f64, cam.intrinsics.height as f64);
+    let (sn, cs) = pose[2].sin_cos();
+    let extent = |line: &[[f64; 2]]| {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for seg in line.windows(2) {
+            for k in 0..20 {
+                let t = k as f64 / 20.0;
+                let p = [
+                    seg[0][0] + t * (seg[1][0] - seg[0][0]) - pose[0],
+                    seg[0][1] + t * (seg[1][1] - seg[0][1]) - pose[1],
+                ];
+                let (x, y) = (cs * p[0] + sn * p[1], -sn * p[0] + cs * p[1]);
+                if !(grid.x_near..=x_far).contains(&x) {
+                    continue;
+                }
+                let Some(px) = scale.synth.mount.ground_to_pixel(cam, x, y) else {
+                    continue;
+                };
+                if px[0] >= 8.0 && px[0] <= w - 9.0 && px[1] >= 8.0 && px[1] <= h - 9.0 {
+                    lo = lo.min(x);
+                    hi = hi.max(x);
+                }
+            }
+        }
+        (hi - lo).max(0.0)
+    };
+    (extent(road.left_line()), extent(road.right_line()))
 }
 
 /// Offset/heading cases across the lane: (fraction of the lane width left of the centre, heading error in degrees).
@@ -448,8 +518,8 @@ fn roi_grows_with_speed() {
     pipe.process(&img, 3.0).unwrap();
     let fast = pipe.roi_top_row();
     assert!(fast < slow, "far edge row {fast} should be above {slow}");
-    // Far edge: clamp(1.6 + 0.4 * 3, 1.5, 2.6) = 2.6 m ahead (row 0), and
-    // clamp(1.6, 1.5, 2.6) = 1.6 m at standstill.
+    // Far edge: clamp(2.0 + 0.4 * 3, 1.8, 2.6) = 2.6 m ahead (row 0), and
+    // clamp(2.0, 1.8, 2.6) = 2.0 m at standstill.
     let map = pipe.metric_map();
     assert!(
         (map.row_to_x(fast as f64) - 2.6).abs() <= 0.011,
@@ -457,7 +527,7 @@ fn roi_grows_with_speed() {
         map.row_to_x(fast as f64)
     );
     assert!(
-        (map.row_to_x(slow as f64) - 1.6).abs() <= 0.011,
+        (map.row_to_x(slow as f64) - 2.0).abs() <= 0.011,
         "{}",
         map.row_to_x(slow as f64)
     );
@@ -491,4 +561,72 @@ fn monosim_preset_curves_spec() {
         SPEC_CLEAN,
     );
     assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+#[ignore]
+fn zz_debug() {
+    let s = if std::env::var("DBG_MONO").is_ok() { monosim() } else { f1tenth() };
+    for (r, e, p) in [(-2.0, 0.08, -5.0), (2.0, -0.12, 5.0)] {
+        let lw = s.style.lane_width;
+        let span = (15.0 * lw).min(0.9 * std::f64::consts::PI * f64::abs(r));
+        let road = curved_road(r, -2.0 * lw, span, &s.style).unwrap();
+        let pose = [0.0, e, f64::to_radians(p)];
+        let truth = road.lane_truth(pose).unwrap();
+        let mut cam = SynthCamera::new(s.synth.clone(), road.ground().unwrap()).unwrap();
+        let mut pipe = LanePipeline::new(s.pipe.clone()).unwrap();
+        let img = cam.render(pose).unwrap();
+        let est = pipe.process(&img, 0.0).unwrap().clone();
+        println!("R={r} e={e} p={p}: {:?} off {:.4}/{:.4} head {:.3}/{:.3} deg k {:.4}/{:.4} w {:.4} arc {}", est.status, est.lateral_offset, truth.lateral_offset, est.heading_error.to_degrees(), truth.heading_error.to_degrees(), est.curvature, truth.curvature, est.lane_width, est.center_arc.is_some());
+        let (lp, rp) = pipe.tracker().line_pixels();
+        println!("  method {:?} px {} {}", pipe.tracker().method(), lp.len(), rp.len());
+        if let Ok(d) = std::env::var("DBG_DIR") {
+            lanekit::pipeline::draw_overlay(&pipe).save(format!("{d}/dbg_{r}_{e}_{p}.png")).unwrap();
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn zz_debug_rows() {
+    let mono = std::env::var("DBG_MONO").is_ok();
+    let full = std::env::var("DBG_FULL").is_ok();
+    let s = if mono { monosim() } else if full { full_size() } else { f1tenth() };
+    let (r, e, p): (f64, f64, f64) = if mono { (20.0, 0.1, -5.0) } else if full { (500.0, 0.0, 0.0) } else { (10.0, 0.16, 3.0) };
+    let lw = s.style.lane_width;
+    let span = (15.0 * lw).min(0.9 * std::f64::consts::PI * r.abs());
+    let road = curved_road(r, -2.0 * lw, span, &s.style).unwrap();
+    let pose = [0.0, e, p.to_radians()];
+    let mut cam = SynthCamera::new(s.synth.clone(), road.ground().unwrap()).unwrap();
+    let mut pipe = LanePipeline::new(s.pipe.clone()).unwrap();
+    let img = cam.render(pose).unwrap();
+    pipe.process(&img, 0.0).unwrap();
+    let map = *pipe.metric_map();
+    let bin = pipe.binary();
+    println!("{:?}", pipe.estimate());
+    let (w, h) = bin.dimensions();
+    let (sp, cp) = pose[2].sin_cos();
+    for side in [0.5f64, -0.5] {
+        let rad = r - side * lw;
+        for v in (0..h).step_by(if full { 20 } else { 10 }) {
+            let x = map.row_to_x(v as f64);
+            // world point on the circle with vehicle x = x: bisection over the arc angle
+            let f = |t: f64| {
+                let (wx, wy) = (rad * t.sin(), r - rad * t.cos());
+                let (dx, dy) = (wx - pose[0], wy - pose[1]);
+                (cp * dx + sp * dy, -sp * dx + cp * dy)
+            };
+            let (mut a, mut b) = (-0.5f64, 1.2f64);
+            if (f(a).0 - x) * (f(b).0 - x) > 0.0 { continue; }
+            for _ in 0..60 { let m = 0.5 * (a + b); if (f(a).0 - x) * (f(m).0 - x) <= 0.0 { b = m } else { a = m } }
+            let y = f(a).1;
+            let c = map.y_to_col(y);
+            let (lo, hi) = ((c - 10.0).max(0.0) as u32, ((c + 10.0) as u32).min(w - 1));
+            let (mut n, mut sum) = (0, 0.0);
+            let (mut sw, mut swu) = (0.0, 0.0);
+            let birds = pipe.birds_eye();
+            for u in lo..=hi { if bin.get_pixel(u, v).0[0] != 0 { n += 1; sum += u as f64; let g = pipe.intensity().get_pixel(u, v).0[0] as f64 - 140.0; let _ = birds; if g > 0.0 { sw += g; swu += g * u as f64; } } }
+            if n > 0 { println!("side {side} x {x:.2} truth col {c:.2} meas {:.2} n {n} diff {:+.2} wdiff {:+.2}", sum / n as f64, sum / n as f64 - c, swu / sw - c); }
+        }
+    }
 }

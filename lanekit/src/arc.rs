@@ -1,0 +1,743 @@
+//! Circular-arc lane model: two concentric circles (or parallel straight
+//! lines, the zero-curvature limit) fitted to the left and right line points
+//! in the vehicle frame.
+//!
+//! # Parameterisation
+//!
+//! A [`LaneArc`] is described relative to the vehicle origin `O` (the rear
+//! axle centre on the ground) by three numbers, in the manner of Karimäki's
+//! circle parameterisation (Nucl. Instr. Meth. A305, 1991), which has no
+//! singularity at zero curvature:
+//! - `offset` `e` (m): signed distance of `O` from the arc, positive when
+//!   `O` lies LEFT of the arc (looking along its direction of travel);
+//! - `heading` `θ` (rad): direction of the arc's tangent at the foot `F` of
+//!   the perpendicular from `O`, in the vehicle frame (counter-clockwise
+//!   positive, `|θ| < π/2` for a lane roughly aligned with the car);
+//! - `curvature` `κ` (1/m): positive when the arc bends left.
+//!
+//! With the unit tangent `t = (cos θ, sin θ)` and left normal
+//! `n = (−sin θ, cos θ)` the foot is `F = −e n = (e sin θ, −e cos θ)`. For
+//! a point `p`, let `u = p·t` and `v = p·n + e` (its coordinates along the
+//! tangent and the left normal at `F`) and `A = κ(u² + v²) − 2v`. Its signed
+//! distance from the arc (left positive) is
+//!
+//! `d(p) = −A / (1 + √(1 + κA))`,
+//!
+//! which is `1/κ − |p − C|` for `κ > 0` (centre `C = F + n/κ`), `|p − C| − 1/|κ|`
+//! for `κ < 0`, and `v` for `κ = 0`: exact, and smooth through the straight
+//! limit.
+//!
+//! A lane is the centre arc and its width `w`: the left line is the
+//! concentric arc `w/2` to its left (offset `e − w/2`, curvature
+//! `κ/(1 − κw/2)`), the right line the one `w/2` to its right.
+//!
+//! # Fit
+//!
+//! [`fit_concentric`] minimises the sum of squared GEOMETRIC distances
+//! `Σ (d(p_i) ∓ w/2)²` over `(e, θ, κ, w)` (`w` fixed when only one line is
+//! seen) by Gauss–Newton with step halving, every linear step solved by
+//! Givens-rotation QR of the Jacobian (never the normal equations). It
+//! starts from a linear algebraic fit of the concentric conic family
+//! `a(x² + y²) + b x + y + c_side = 0` (common `a`, `b`, one `c` per line;
+//! normalising the `y` coefficient to 1 keeps the straight limit `a → 0`
+//! regular for lanes within ±90° of the car's heading), solved by QR on data
+//! centred at its centroid. For noise-free circles the algebraic start is
+//! already exact; with noise the geometric refinement removes its bias. An
+//! optional trimming pass drops points further than `trim_sigma` RMS from
+//! the first fit and refits. Fixed-size state: no allocation.
+
+#![allow(clippy::needless_range_loop)] // small fixed-size triangular algebra reads best with indices
+
+use crate::LaneError;
+
+/// A circular arc (straight line when `curvature == 0`) in the vehicle frame,
+/// described relative to the vehicle origin (see the [module docs](self)).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct LaneArc {
+    /// Signed distance of the vehicle origin from the arc (m, positive =
+    /// origin LEFT of the arc). For a lane centre line this is the lateral
+    /// offset `e_y` of the car.
+    pub offset: f64,
+    /// Tangent direction of the arc at the foot of the perpendicular from the
+    /// origin (rad, vehicle frame, counter-clockwise positive). The car's
+    /// heading error relative to the lane is `−heading`.
+    pub heading: f64,
+    /// Signed curvature (1/m, positive = bends left).
+    pub curvature: f64,
+}
+
+/// `sin(z)/z`, accurate near 0.
+fn sinc(z: f64) -> f64 {
+    if z.abs() < 1e-4 {
+        1.0 - z * z / 6.0
+    } else {
+        z.sin() / z
+    }
+}
+
+impl LaneArc {
+    /// True when every parameter is finite.
+    pub fn is_finite(&self) -> bool {
+        self.offset.is_finite() && self.heading.is_finite() && self.curvature.is_finite()
+    }
+
+    /// The foot of the perpendicular from the origin, `(e sin θ, −e cos θ)` (m).
+    pub fn foot(&self) -> [f64; 2] {
+        let (s, c) = self.heading.sin_cos();
+        [self.offset * s, -self.offset * c]
+    }
+
+    /// Local coordinates `(u, v)` of `p` along the tangent and the left
+    /// normal at the foot (m).
+    fn local(&self, p: [f64; 2]) -> (f64, f64) {
+        let (s, c) = self.heading.sin_cos();
+        (p[0] * c + p[1] * s, -p[0] * s + p[1] * c + self.offset)
+    }
+
+    /// Signed distance of the point `p = [x, y]` (m, vehicle frame) from the
+    /// arc, positive when `p` is LEFT of it:
+    /// `−A / (1 + √(1 + κA))`, `A = κ(u² + v²) − 2v`. Points beyond the
+    /// circle's centre (where the nearest point is on the far side) give the
+    /// distance to the full circle.
+    pub fn signed_distance(&self, p: [f64; 2]) -> f64 {
+        let (u, v) = self.local(p);
+        let k = self.curvature;
+        let a = k * (u * u + v * v) - 2.0 * v;
+        let s = (1.0 + k * a).max(0.0).sqrt();
+        -a / (1.0 + s)
+    }
+
+    /// Signed distance of `p` from the arc (m, left +) and the arc's tangent
+    /// direction at the foot of the perpendicular from `p` (rad):
+    /// `θ + atan2(κu, 1 − κv)`. For the origin this is `(offset, heading)`.
+    pub fn frenet(&self, p: [f64; 2]) -> (f64, f64) {
+        let (u, v) = self.local(p);
+        let k = self.curvature;
+        (
+            self.signed_distance(p),
+            self.heading + (k * u).atan2(1.0 - k * v),
+        )
+    }
+
+    /// The concentric arc `delta` metres to the LEFT of this one (negative =
+    /// right): offset `e − δ`, curvature `κ / (1 − κδ)`, same heading.
+    /// `None` when `κδ >= 1` (the offset would pass the centre).
+    pub fn shifted(&self, delta: f64) -> Option<LaneArc> {
+        let g = 1.0 - self.curvature * delta;
+        (g > 0.0).then_some(LaneArc {
+            offset: self.offset - delta,
+            heading: self.heading,
+            curvature: self.curvature / g,
+        })
+    }
+
+    /// `[x, y, heading, curvature]` (m, m, rad, 1/m) at arc length `s` (m)
+    /// from the foot, positive forward along the tangent.
+    pub fn point_at(&self, s: f64) -> [f64; 4] {
+        let f = self.foot();
+        let k = self.curvature;
+        let half = 0.5 * k * s;
+        let m = self.heading + half;
+        let chord = s * sinc(half);
+        [
+            f[0] + chord * m.cos(),
+            f[1] + chord * m.sin(),
+            self.heading + k * s,
+            k,
+        ]
+    }
+
+    /// `(y, heading)` of the arc at the distance ahead `x` (m), on the branch
+    /// through the foot where the arc is the graph of a function `y(x)`:
+    /// with `Δx = x − F_x`, the tangent angle there is
+    /// `φ = asin(sin θ + κ Δx)` and `y = F_y + Δx tan((θ + φ)/2)` (the chord
+    /// of a circle bisects its end tangents; no division by `κ`). `None`
+    /// beyond the arc's extreme in `x` (`|sin θ + κΔx| > 1`) or when the
+    /// arc is not heading forward (`|θ| >= π/2`).
+    pub fn y_at(&self, x: f64) -> Option<(f64, f64)> {
+        if !(self.heading.abs() < std::f64::consts::FRAC_PI_2) {
+            return None;
+        }
+        let f = self.foot();
+        let dx = x - f[0];
+        let sphi = self.heading.sin() + self.curvature * dx;
+        if !(-1.0..=1.0).contains(&sphi) {
+            return None;
+        }
+        let phi = sphi.asin();
+        let y = f[1] + dx * (0.5 * (self.heading + phi)).tan();
+        y.is_finite().then_some((y, phi))
+    }
+
+    /// Samples the arc at `x = x0 + i dx` for each `out[i]` as
+    /// `[x, y, heading, curvature]` (m, m, rad, 1/m), on the branch through
+    /// the foot ([`Self::y_at`]). Where `x` passes the arc's extreme in `x`
+    /// (a curve turning through more than ±90° from the car's heading, e.g.
+    /// a hairpin), sampling continues ALONG the arc in arc-length steps of
+    /// `|dx|` past the extreme, so every sample stays on the arc; those
+    /// samples' `x` (written in `out[i][0]`) then differs from `x0 + i dx`.
+    /// Returns the number of points written (`out.len()`), or 0 with `out`
+    /// untouched when `x0`, `dx` or the arc are not finite or the arc does
+    /// not head forward at its foot.
+    pub fn sample_x(&self, x0: f64, dx: f64, out: &mut [[f64; 4]]) -> usize {
+        if !(x0.is_finite() && dx.is_finite() && self.is_finite())
+            || self.heading.abs() >= std::f64::consts::FRAC_PI_2
+        {
+            return 0;
+        }
+        let f = self.foot();
+        let k = self.curvature;
+        let sin_th = self.heading.sin();
+        for (i, o) in out.iter_mut().enumerate() {
+            let x = x0 + i as f64 * dx;
+            if let Some((y, phi)) = self.y_at(x) {
+                *o = [x, y, phi, k];
+                continue;
+            }
+            // Past the extreme x_e where the tangent is ±90°: continue along the arc.
+            let phi_e = if sin_th + k * (x - f[0]) > 1.0 {
+                std::f64::consts::FRAC_PI_2
+            } else {
+                -std::f64::consts::FRAC_PI_2
+            };
+            // k != 0 here (a straight line has no extreme).
+            let s_e = (phi_e - self.heading) / k;
+            let x_e = f[0] + (phi_e.sin() - sin_th) / k;
+            let s = s_e + s_e.signum() * (x - x_e).abs();
+            *o = self.point_at(s);
+        }
+        out.len()
+    }
+}
+
+/// Options of [`fit_concentric`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ArcFitOptions {
+    /// Largest number of Gauss–Newton iterations (>= 1).
+    pub max_iterations: usize,
+    /// Convergence: stop when the step changes the offset and width by less
+    /// than this (m); the heading and curvature steps are scaled by the data
+    /// extent (rad·m, 1/m·m²) and compared with it too.
+    pub tolerance: f64,
+    /// Trimming: after the first fit, points whose residual exceeds
+    /// `trim_sigma` times the RMS residual (but at least `trim_floor`) are
+    /// dropped and the fit repeated. 0 disables trimming.
+    pub trim_sigma: f64,
+    /// Smallest trimming threshold (m), so that a near-perfect fit does not
+    /// discard the line's own width.
+    pub trim_floor: f64,
+}
+
+impl Default for ArcFitOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 20,
+            tolerance: 1e-12,
+            trim_sigma: 3.0,
+            trim_floor: 0.0,
+        }
+    }
+}
+
+impl ArcFitOptions {
+    /// `max_iterations >= 1`, finite non-negative tolerance, trim factor and floor.
+    pub fn validate(&self) -> Result<(), LaneError> {
+        let ok = self.max_iterations >= 1
+            && self.tolerance.is_finite()
+            && self.tolerance >= 0.0
+            && self.trim_sigma.is_finite()
+            && self.trim_sigma >= 0.0
+            && self.trim_floor.is_finite()
+            && self.trim_floor >= 0.0;
+        if ok {
+            Ok(())
+        } else {
+            Err(LaneError::InvalidConfig(format!(
+                "ArcFitOptions: invalid values {self:?}"
+            )))
+        }
+    }
+}
+
+/// Result of [`fit_concentric`].
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct ConcentricFit {
+    /// The centre arc (midway between the lines).
+    pub center: LaneArc,
+    /// Lane width `w` (m): radial distance between the two lines (the given
+    /// width when only one line was fitted).
+    pub width: f64,
+    /// RMS geometric residual over the points used (m).
+    pub rms: f64,
+    /// Points used (after trimming).
+    pub used: usize,
+    /// Gauss–Newton iterations run (all passes).
+    pub iterations: usize,
+}
+
+/// Number of unknowns at most: e, θ, κ, w.
+const NP: usize = 4;
+
+/// Streaming least squares by Givens rotations: `min ‖J δ − r‖`.
+#[derive(Debug, Clone, Copy)]
+struct Givens<const N: usize> {
+    r: [[f64; 5]; 4],
+    n: usize,
+    count: usize,
+}
+
+impl<const N: usize> Givens<N> {
+    fn new(n: usize) -> Self {
+        Self {
+            r: [[0.0; 5]; 4],
+            n: n.min(N),
+            count: 0,
+        }
+    }
+
+    /// Adds a row `a` (first `n` entries) with right-hand side `b`.
+    fn push(&mut self, a: &[f64; 4], b: f64) {
+        let n = self.n;
+        let mut row = [0.0; 5];
+        row[..n].copy_from_slice(&a[..n]);
+        row[n] = b;
+        for k in 0..n {
+            let bk = row[k];
+            if bk == 0.0 {
+                continue;
+            }
+            let ak = self.r[k][k];
+            let h = ak.hypot(bk);
+            let (c, s) = (ak / h, bk / h);
+            for j in k..=n {
+                let rk = self.r[k][j];
+                let rj = row[j];
+                self.r[k][j] = c * rk + s * rj;
+                row[j] = -s * rk + c * rj;
+            }
+        }
+        self.count += 1;
+    }
+
+    fn solve(&self) -> Option<[f64; 4]> {
+        let n = self.n;
+        if self.count < n {
+            return None;
+        }
+        let diag_max = (0..n).map(|k| self.r[k][k].abs()).fold(0.0, f64::max);
+        let mut x = [0.0; 4];
+        for k in (0..n).rev() {
+            let d = self.r[k][k];
+            if !d.is_finite() || d.abs() <= 1e-12 * diag_max || diag_max == 0.0 {
+                return None;
+            }
+            let mut s = self.r[k][n];
+            for j in k + 1..n {
+                s -= self.r[k][j] * x[j];
+            }
+            x[k] = s / d;
+        }
+        x.iter().all(|v| v.is_finite()).then_some(x)
+    }
+}
+
+/// Current parameters of the fit.
+#[derive(Debug, Clone, Copy)]
+struct Params {
+    arc: LaneArc,
+    width: f64,
+}
+
+/// Which points enter a pass: all, or those within `limit` of the arc model.
+#[derive(Debug, Clone, Copy)]
+struct Gate {
+    prev: Option<Params>,
+    limit: f64,
+}
+
+impl Gate {
+    fn keep(&self, p: [f64; 2], side: f64) -> bool {
+        match self.prev {
+            None => true,
+            Some(q) => {
+                (q.arc.signed_distance(p) - side * 0.5 * q.width).abs() <= self.limit
+            }
+        }
+    }
+}
+
+/// A fit sample: a vehicle-frame point `[x, y]` (m) and its weight (>= 0).
+pub trait ArcPoint: Copy {
+    /// The point `[x, y]` (m).
+    fn xy(&self) -> [f64; 2];
+    /// Its least-squares weight (1 for a plain point).
+    fn weight(&self) -> f64;
+}
+
+impl ArcPoint for [f64; 2] {
+    fn xy(&self) -> [f64; 2] {
+        *self
+    }
+    fn weight(&self) -> f64 {
+        1.0
+    }
+}
+
+/// `[x, y, weight]`: e.g. a pixel weighted by its intensity above the threshold.
+impl ArcPoint for [f64; 3] {
+    fn xy(&self) -> [f64; 2] {
+        [self[0], self[1]]
+    }
+    fn weight(&self) -> f64 {
+        self[2]
+    }
+}
+
+fn usable<P: ArcPoint>(p: &P) -> bool {
+    let q = p.xy();
+    let w = p.weight();
+    q[0].is_finite() && q[1].is_finite() && w.is_finite() && w > 0.0
+}
+
+/// Usable points of both sides: (point, side sign +1 left / −1 right, weight).
+fn points<'a, P: ArcPoint>(
+    left: &'a [P],
+    right: &'a [P],
+) -> impl Iterator<Item = ([f64; 2], f64, f64)> + 'a {
+    left.iter()
+        .map(|p| (p, 1.0))
+        .chain(right.iter().map(|p| (p, -1.0)))
+        .filter(|(p, _)| usable(*p))
+        .map(|(p, s)| (p.xy(), s, p.weight()))
+}
+
+/// Algebraic start: `a(x'²+y'²) + b x' + y' + c_s = 0` in coordinates centred
+/// at the centroid `m`, converted to the Karimäki form about the origin.
+fn algebraic_start<P: ArcPoint>(
+    left: &[P],
+    right: &[P],
+    width: Option<f64>,
+    gate: Gate,
+) -> Option<Params> {
+    let (mut mx, mut my, mut sw) = (0.0, 0.0, 0.0);
+    for (p, s, w) in points(left, right) {
+        if gate.keep(p, s) {
+            mx += w * p[0];
+            my += w * p[1];
+            sw += w;
+        }
+    }
+    if !(sw > 0.0) {
+        return None;
+    }
+    let (mx, my) = (mx / sw, my / sw);
+    let both = width.is_none();
+    // Unknowns [a, b, c_left, c_right] (both sides) or [a, b, c] (one side).
+    let mut g = Givens::<NP>::new(if both { 4 } else { 3 });
+    let (mut nl, mut nr) = (0usize, 0usize);
+    for (p, s, wt) in points(left, right) {
+        if !gate.keep(p, s) {
+            continue;
+        }
+        let (x, y) = (p[0] - mx, p[1] - my);
+        let sw = wt.sqrt();
+        let mut row = [sw * (x * x + y * y), sw * x, 0.0, 0.0];
+        if both {
+            row[if s > 0.0 { 2 } else { 3 }] = sw;
+        } else {
+            row[2] = sw;
+        }
+        if s > 0.0 {
+            nl += 1;
+        } else {
+            nr += 1;
+        }
+        g.push(&row, -sw * y);
+    }
+    if both && (nl < 2 || nr < 2) {
+        return None;
+    }
+    let sol = g.solve()?;
+    let (a, b) = (sol[0], sol[1]);
+    // Back to the origin: a|p − m|² + b(x − mx) + (y − my) + c = 0
+    //  → a|p|² + (b − 2a mx) x + (1 − 2a my) y + (a|m|² − b mx − my + c) = 0.
+    let ny = 1.0 - 2.0 * a * my;
+    if !(ny.abs() > 1e-12) {
+        return None;
+    }
+    let a0 = a / ny;
+    let b0 = (b - 2.0 * a * mx) / ny;
+    let to_arc = |c: f64| -> Option<LaneArc> {
+        let d0 = (a * (mx * mx + my * my) - b * mx - my + c) / ny;
+        // Karimäki: θ = atan(−b), g = 1/√(1 − 4cos²θ a d), κ = −2 g cosθ a, e = 2 g cosθ d/(1 + g).
+        let th = (-b0).atan();
+        let ct = th.cos();
+        let disc = 1.0 - 4.0 * ct * ct * a0 * d0;
+        if !(disc > 0.0) {
+            return None;
+        }
+        let gg = 1.0 / disc.sqrt();
+        let arc = LaneArc {
+            offset: 2.0 * gg * ct * d0 / (1.0 + gg),
+            heading: th,
+            curvature: -2.0 * gg * ct * a0,
+        };
+        arc.is_finite().then_some(arc)
+    };
+    if both {
+        let l = to_arc(sol[2])?;
+        let r = to_arc(sol[3])?;
+        // e_l = e − w/2, e_r = e + w/2.
+        let w = r.offset - l.offset;
+        let e = 0.5 * (l.offset + r.offset);
+        // Centre curvature from the left line: κ = κ_l / (1 + κ_l w/2), and from the right.
+        let kl = l.curvature / (1.0 + l.curvature * 0.5 * w);
+        let kr = r.curvature / (1.0 - r.curvature * 0.5 * w);
+        let k = 0.5 * (kl + kr);
+        let arc = LaneArc {
+            offset: e,
+            heading: l.heading,
+            curvature: k,
+        };
+        (arc.is_finite() && w.is_finite()).then_some(Params { arc, width: w })
+    } else {
+        let w = width?;
+        let line = to_arc(sol[2])?;
+        // The single line is w/2 left (left side given) or right of the centre.
+        let delta = if nl > 0 { -0.5 * w } else { 0.5 * w };
+        let arc = line.shifted(delta)?;
+        Some(Params { arc, width: w })
+    }
+}
+
+/// Residual and Jacobian row of one point: `r = d(p) − s w/2`, derivatives
+/// w.r.t. `(e, θ, κ, w)`:
+/// `∂d/∂e = (1 − κv)/S`, `∂d/∂θ = −u(1 − κe)/S`,
+/// `∂d/∂κ = −(u² + v²)/(2S) + A²/(2S(1 + S)²)`, `S = √(1 + κA)`.
+fn residual_row(q: &Params, p: [f64; 2], side: f64) -> Option<(f64, [f64; 4])> {
+    let arc = &q.arc;
+    let (u, v) = arc.local(p);
+    let k = arc.curvature;
+    let a = k * (u * u + v * v) - 2.0 * v;
+    let s2 = 1.0 + k * a;
+    if !(s2 > 1e-12) {
+        return None;
+    }
+    let s = s2.sqrt();
+    let d = -a / (1.0 + s);
+    let de = (1.0 - k * v) / s;
+    let dth = -u * (1.0 - k * arc.offset) / s;
+    let dk = -(u * u + v * v) / (2.0 * s) + a * a / (2.0 * s * (1.0 + s) * (1.0 + s));
+    Some((d - side * 0.5 * q.width, [de, dth, dk, -side * 0.5]))
+}
+
+/// Weighted sum of squared residuals, sum of weights and count over the gated points.
+fn cost<P: ArcPoint>(q: &Params, left: &[P], right: &[P], gate: Gate) -> (f64, f64, usize) {
+    let mut c = 0.0;
+    let mut sw = 0.0;
+    let mut n = 0;
+    for (p, s, w) in points(left, right) {
+        if !gate.keep(p, s) {
+            continue;
+        }
+        let d = q.arc.signed_distance(p) - s * 0.5 * q.width;
+        c += w * d * d;
+        sw += w;
+        n += 1;
+    }
+    (c, sw, n)
+}
+
+/// Gauss–Newton with step halving from `start`; returns the params and iterations.
+fn gauss_newton<P: ArcPoint>(
+    start: Params,
+    left: &[P],
+    right: &[P],
+    fit_width: bool,
+    gate: Gate,
+    opts: &ArcFitOptions,
+    extent: f64,
+) -> (Params, usize) {
+    let np = if fit_width { 4 } else { 3 };
+    let mut q = start;
+    let (mut c, _, _) = cost(&q, left, right, gate);
+    let mut it = 0;
+    while it < opts.max_iterations {
+        it += 1;
+        let mut g = Givens::<NP>::new(np);
+        for (p, s, w) in points(left, right) {
+            if !gate.keep(p, s) {
+                continue;
+            }
+            if let Some((r, row)) = residual_row(&q, p, s) {
+                let sw = w.sqrt();
+                g.push(&row.map(|v| sw * v), -sw * r);
+            }
+        }
+        let Some(delta) = g.solve() else { break };
+        let mut step = 1.0;
+        let mut accepted = false;
+        for _ in 0..30 {
+            let cand = Params {
+                arc: LaneArc {
+                    offset: q.arc.offset + step * delta[0],
+                    heading: q.arc.heading + step * delta[1],
+                    curvature: q.arc.curvature + step * delta[2],
+                },
+                width: if fit_width {
+                    q.width + step * delta[3]
+                } else {
+                    q.width
+                },
+            };
+            let (cc, _, _) = cost(&cand, left, right, gate);
+            if cc.is_finite() && cand.arc.is_finite() && cc <= c {
+                q = cand;
+                c = cc;
+                accepted = true;
+                break;
+            }
+            step *= 0.5;
+        }
+        let size = (delta[0].abs())
+            .max(delta[1].abs() * extent)
+            .max(delta[2].abs() * extent * extent)
+            .max(if fit_width { delta[3].abs() } else { 0.0 });
+        if !accepted || step * size <= opts.tolerance.max(1e-15) {
+            break;
+        }
+    }
+    (q, it)
+}
+
+/// Fits the lane's two lines as CONCENTRIC circular arcs (common centre,
+/// radii differing by the lane width; parallel lines in the straight limit)
+/// to vehicle-frame points `[x, y]` (m) of the left and right line, by
+/// geometric least squares (see the [module docs](self) for the
+/// parameterisation and the algorithm).
+///
+/// - both sides with >= 2 points and at least 4 in all: fits the centre arc
+///   and the width (`width` is ignored);
+/// - one side only: fits that line's arc and returns the centre arc `w/2`
+///   to its right (left line given) or left (right line given), with `w =
+///   width` (must be finite and > 0).
+///
+/// Non-finite points are ignored. Collinear points are a valid straight
+/// line (`κ = 0`) unless they run across the car (constant `x`: the lane
+/// would head ±90°). Errors (`Numerical`): too few points, a rank-deficient
+/// design (all points at one spot, points only at one `x`), a fit that does
+/// not converge to finite values, or a lane whose heading at the foot is not
+/// within ±90°. Errors
+/// (`InvalidConfig`): invalid `opts` or, with one side, an invalid `width`.
+/// Never panics; allocates nothing.
+///
+/// ```
+/// use lanekit::arc::{fit_concentric, ArcFitOptions, LaneArc};
+/// // Lane of width 0.8 bending left with R = 4 m; car 0.1 m left of the centre, lane heading 0.05 rad.
+/// let centre = LaneArc { offset: 0.1, heading: 0.05, curvature: 0.25 };
+/// let pts = |d: f64| -> Vec<[f64; 2]> {
+///     let line = centre.shifted(d).unwrap();
+///     (0..30).map(|i| { let p = line.point_at(0.5 + 0.04 * i as f64); [p[0], p[1]] }).collect()
+/// };
+/// let fit = fit_concentric(&pts(0.4), &pts(-0.4), f64::NAN, &ArcFitOptions::default()).unwrap();
+/// assert!((fit.center.offset - 0.1).abs() < 1e-9 && (fit.width - 0.8).abs() < 1e-9);
+/// assert!((fit.center.curvature - 0.25).abs() < 1e-9 && (fit.center.heading - 0.05).abs() < 1e-9);
+/// ```
+pub fn fit_concentric(
+    left: &[[f64; 2]],
+    right: &[[f64; 2]],
+    width: f64,
+    opts: &ArcFitOptions,
+) -> Result<ConcentricFit, LaneError> {
+    fit_concentric_weighted(left, right, width, opts)
+}
+
+/// [`fit_concentric`] with per-point weights ([`ArcPoint`]: `[x, y]` has
+/// weight 1, `[x, y, w]` weight `w`): minimises `Σ w_i (d(p_i) ∓ w/2)²`.
+/// Points with a non-finite or non-positive weight are ignored; the RMS
+/// residual is weighted (`√(Σ w r² / Σ w)`). Weighting line pixels by their
+/// intensity above the binarization threshold makes each cross-section's
+/// centroid sub-pixel accurate instead of snapping to whole pixels.
+pub fn fit_concentric_weighted<P: ArcPoint>(
+    left: &[P],
+    right: &[P],
+    width: f64,
+    opts: &ArcFitOptions,
+) -> Result<ConcentricFit, LaneError> {
+    opts.validate()?;
+    let nl = left.iter().filter(|p| usable(*p)).count();
+    let nr = right.iter().filter(|p| usable(*p)).count();
+    let both = nl >= 2 && nr >= 2;
+    let (left, right) = if both {
+        (left, right)
+    } else if nl >= nr {
+        (left, &right[..0])
+    } else {
+        (&left[..0], right)
+    };
+    let n = if both { nl + nr } else { nl.max(nr) };
+    if n < if both { 5 } else { 3 } {
+        return Err(LaneError::Numerical(format!(
+            "fit_concentric: too few points ({nl} left, {nr} right)"
+        )));
+    }
+    let fixed_width = if both {
+        None
+    } else {
+        if !(width.is_finite() && width > 0.0) {
+            return Err(LaneError::InvalidConfig(format!(
+                "fit_concentric: one side needs a finite positive width, got {width}"
+            )));
+        }
+        Some(width)
+    };
+    // Data extent (for step scaling): the largest distance from the origin.
+    let extent = points(left, right)
+        .map(|(p, _, _)| p[0].hypot(p[1]))
+        .fold(1.0f64, f64::max);
+    let all = Gate {
+        prev: None,
+        limit: f64::INFINITY,
+    };
+    let start = algebraic_start(left, right, fixed_width, all).ok_or_else(|| {
+        LaneError::Numerical("fit_concentric: degenerate point set (algebraic fit failed)".into())
+    })?;
+    let (mut q, mut iterations) =
+        gauss_newton(start, left, right, both, all, opts, extent);
+    let (c, sw, used) = cost(&q, left, right, all);
+    let mut rms = (c / sw.max(f64::MIN_POSITIVE)).sqrt();
+    let mut used = used;
+    if opts.trim_sigma > 0.0 {
+        let trim = Gate {
+            prev: Some(q),
+            limit: (opts.trim_sigma * rms).max(opts.trim_floor),
+        };
+        let (_, _, kept) = cost(&q, left, right, trim);
+        if kept < used && kept >= if both { 5 } else { 3 } {
+            let (q2, it2) = gauss_newton(q, left, right, both, trim, opts, extent);
+            let (c2, sw2, u2) = cost(&q2, left, right, trim);
+            if q2.arc.is_finite() && u2 > 0 && sw2 > 0.0 {
+                q = q2;
+                rms = (c2 / sw2).sqrt();
+                used = u2;
+            }
+            iterations += it2;
+        }
+    }
+    let ok = q.arc.is_finite()
+        && q.width.is_finite()
+        && rms.is_finite()
+        && q.arc.heading.abs() < std::f64::consts::FRAC_PI_2;
+    if !ok {
+        return Err(LaneError::Numerical(
+            "fit_concentric: the fit did not converge to a forward-heading arc".into(),
+        ));
+    }
+    Ok(ConcentricFit {
+        center: q.arc,
+        width: q.width,
+        rms,
+        used,
+        iterations,
+    })
+}
