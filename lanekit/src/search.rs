@@ -1711,17 +1711,7 @@ impl LaneTracker {
         } else {
             self.pts_right.clear();
         }
-        // Trimming must not cut a line's own cross-section (pixels lie up to
-        // half a painted width from its centre, and cutting them by their
-        // sub-pixel phase biases the centre): floor at half the search margin.
-        let opts = ArcFitOptions {
-            trim_floor: self
-                .cfg
-                .arc_fit
-                .trim_floor
-                .max(0.5 * self.cfg.search_margin_px as f64 * map.dy_per_col.abs()),
-            ..self.cfg.arc_fit
-        };
+        let opts = self.arc_opts(map);
         let first: ConcentricFit =
             fit_concentric_weighted(&self.pts_left, &self.pts_right, width, &opts).ok()?;
         let margin = self.cfg.search_margin_px;
@@ -1736,7 +1726,28 @@ impl LaneTracker {
         }
         let fit = fit_concentric_weighted(&self.pts_left, &self.pts_right, width, &opts)
             .unwrap_or(first);
-        let both = use_left && use_right;
+        self.arc_ok(&fit, use_left && use_right, map)
+            .then_some((fit.center, fit.width))
+    }
+
+    /// The fit options of the tracker's arc fits: [`TrackerConfig::arc_fit`]
+    /// with the trimming floored at half the search margin (trimming must not
+    /// cut a line's own cross-section, whose pixels lie up to half a painted
+    /// width from its centre: cutting them by their sub-pixel phase would
+    /// bias the centre).
+    fn arc_opts(&self, map: &MetricMap) -> ArcFitOptions {
+        ArcFitOptions {
+            trim_floor: self
+                .cfg
+                .arc_fit
+                .trim_floor
+                .max(0.5 * self.cfg.search_margin_px as f64 * map.dy_per_col.abs()),
+            ..self.cfg.arc_fit
+        }
+    }
+
+    /// The checks of [`LaneModel::Arc`] on a fit (`both`: two lines measured).
+    fn arc_ok(&self, fit: &ConcentricFit, both: bool, map: &MetricMap) -> bool {
         let c = &self.cfg;
         let w = fit.width;
         let lines_ok = [0.5 * w, -0.5 * w].iter().all(|&d| {
@@ -1746,7 +1757,69 @@ impl LaneTracker {
         });
         let rms_ok = fit.rms <= c.parallel_max_rms_px * map.dy_per_col.abs();
         let width_ok = !both || (c.lane_width_min..=c.lane_width_max).contains(&w);
-        (lines_ok && rms_ok && width_ok).then_some((fit.center, w))
+        lines_ok && rms_ok && width_ok
+    }
+
+    /// Model-guided search for the line a one-sided frame did not find: the
+    /// arc `centre`, shifted by half the width `w` to the missing side,
+    /// predicts that line; the pixels within `search_margin_px` of it are
+    /// collected, and when there are at least `min_line_pixels` spanning at
+    /// least a quarter of `min_row_coverage` of the region, the two lines are
+    /// fitted jointly (width free) and accepted by the [`LaneModel::Arc`]
+    /// checks. (The windows miss such a line when it enters the view only
+    /// far from the car, e.g. the inner line of a hairpin.) Returns the pair's
+    /// centre arc and width, the recovered line's polynomial `y(x)`, its
+    /// pixel count and coverage. Uses the seen side's points left in its
+    /// buffer by [`Self::arc_pair`].
+    #[allow(clippy::too_many_arguments)]
+    fn recover_other(
+        &mut self,
+        binary: &GrayImage,
+        intensity: Option<(&GrayImage, u8)>,
+        row_top: u32,
+        map: &MetricMap,
+        centre: &LaneArc,
+        w: f64,
+        left_seen: bool,
+        x_lo: f64,
+        x_hi: f64,
+    ) -> Option<(LaneArc, f64, Poly, usize, f64)> {
+        let other = centre.shifted(if left_seen { -0.5 * w } else { 0.5 * w })?;
+        let margin = self.cfg.search_margin_px;
+        let opts = self.arc_opts(map);
+        let buf = if left_seen {
+            &mut self.pts_right
+        } else {
+            &mut self.pts_left
+        };
+        buf.clear();
+        collect_around_arc(binary, intensity, &other, map, margin, row_top, buf);
+        let n = buf.len();
+        let (lo, hi) = buf
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                (l.min(p[0]), h.max(p[0]))
+            });
+        let coverage = ((hi - lo) / (x_hi - x_lo).max(f64::MIN_POSITIVE)).min(1.0);
+        if n < self.cfg.min_line_pixels.max(self.degree + 1)
+            || !(coverage >= 0.25 * self.cfg.min_row_coverage)
+        {
+            return None;
+        }
+        let degree = if coverage >= self.cfg.min_row_coverage {
+            self.degree
+        } else {
+            1
+        };
+        let mut pf = PolyFitter::new(degree, lo, hi).ok()?;
+        for p in buf.iter() {
+            pf.push(p[0], p[1]);
+        }
+        let poly = pf.solve().ok()?;
+        let fit =
+            fit_concentric_weighted(&self.pts_left, &self.pts_right, f64::NAN, &opts).ok()?;
+        self.arc_ok(&fit, true, map)
+            .then_some((fit.center, fit.width, poly, n, coverage))
     }
 
     /// The joint parallel fit of two accepted lines, if enabled, consistent
@@ -1846,11 +1919,10 @@ impl LaneTracker {
         x_lo: f64,
         x_hi: f64,
     ) {
-        let support = |f: &LineFit| {
-            (f.pixels as f64 / self.cfg.full_confidence_pixels as f64).min(1.0) * f.coverage.sqrt()
-        };
+        let full = self.cfg.full_confidence_pixels as f64;
+        let support = |f: &LineFit| (f.pixels as f64 / full).min(1.0) * f.coverage.sqrt();
         let width_now = self.width.unwrap_or(self.cfg.lane_width_nominal);
-        let (left, right, status, confidence, lp, rp) = match (l, r) {
+        let (mut left, mut right, mut status, mut confidence, mut lp, mut rp) = match (l, r) {
             (Some(l), Some(r)) => (
                 l.metric,
                 r.metric,
@@ -1885,13 +1957,38 @@ impl LaneTracker {
         };
         // The arc model: the pair's concentric fit, or the one line seen
         // shifted by the current width.
-        let arc = match (arc, status) {
+        let mut arc = match (arc, status) {
             (Some(a), LaneStatus::Ok) => Some(a),
             (_, LaneStatus::OneSide) => {
                 self.arc_pair(binary, intensity, row_top, lp > 0, rp > 0, map, width_now)
             }
             _ => None,
         };
+        if let (Some((c, w)), LaneStatus::OneSide) = (arc, status) {
+            let left_seen = lp > 0;
+            if let Some((pc, pw, poly, n, coverage)) = self.recover_other(
+                binary, intensity, row_top, map, &c, w, left_seen, x_lo, x_hi,
+            ) {
+                let found = LineFit {
+                    metric: poly,
+                    pixels: n,
+                    coverage,
+                };
+                let seen = if left_seen { l } else { r };
+                if let Some(seen) = seen {
+                    confidence = 0.5 * (support(&seen) + support(&found));
+                }
+                if left_seen {
+                    right = poly;
+                    rp = n;
+                } else {
+                    left = poly;
+                    lp = n;
+                }
+                status = LaneStatus::Ok;
+                arc = Some((pc, pw));
+            }
+        }
         // Smoothing against the previous accepted pair.
         let a = self.cfg.smoothing;
         let (left, right) = match self.prev {

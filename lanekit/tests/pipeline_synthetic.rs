@@ -87,7 +87,6 @@ fn full_size() -> Scale {
         lane_width_max: 5.0,
         max_width_variation: 0.8,
         max_curvature: 0.2,
-        intensity_weights: std::env::var("LANEKIT_NOW").is_err(),
         ..pipe.tracker
     };
     let style = RoadStyle {
@@ -151,6 +150,7 @@ fn check(
     psi: f64,
     cond: Cond,
     tol: Tol,
+    policy: OneSide,
 ) -> (f64, f64, Option<String>) {
     let lw = scale.style.lane_width;
     let road = match radius {
@@ -171,7 +171,10 @@ fn check(
     // answer, and its offset and heading (from the other line and the lane
     // width) must still meet the tolerances.
     let (vl, vr) = visible_extent(scale, &road, pose);
-    let one_side_ok = vl.min(vr) < MIN_VISIBLE_M;
+    let one_side_ok = match policy {
+        OneSide::IfOutOfView => vl.min(vr) < MIN_VISIBLE_M,
+        OneSide::Allowed => true,
+    };
     if std::env::var("LANEKIT_VERBOSE").is_ok() {
         println!(
             "  {ctx}: {:?} offset {:+.4} (truth {:+.4}) heading {:+.3} (truth {:+.3}) deg curvature {:+.4} (truth {:+.4}) width {:.4} px {}/{}",
@@ -217,6 +220,16 @@ fn check(
         fail = Some(format!("{ctx}: lane width {}", est.lane_width));
     }
     (off_err, head_err, fail)
+}
+
+/// When status `OneSide` is acceptable instead of `Ok`.
+#[derive(Clone, Copy, PartialEq)]
+enum OneSide {
+    /// Only when a line is inside the image over less than
+    /// [`MIN_VISIBLE_M`] of the search region ([`visible_extent`]).
+    IfOutOfView,
+    /// Always (the hairpins, see the measured accuracy below).
+    Allowed,
 }
 
 /// Shortest stretch (m along x) of a line inside the camera image, within the
@@ -291,12 +304,31 @@ const SPEC_NOISY: Tol = Tol {
 
 /// Runs every radius and pose against `tol`. Prints the worst errors and every failure.
 fn sweep(scale: &Scale, radii: &[Option<f64>], cond: Cond, tol: Tol) -> Vec<String> {
+    sweep_with(scale, radii, cond, tol, OneSide::IfOutOfView)
+}
+
+/// [`sweep`] with an explicit [`OneSide`] policy.
+fn sweep_with(
+    scale: &Scale,
+    radii: &[Option<f64>],
+    cond: Cond,
+    tol: Tol,
+    policy: OneSide,
+) -> Vec<String> {
     let lw = scale.style.lane_width;
     let mut worst = (0.0f64, 0.0f64);
     let mut fails = Vec::new();
     for &r in radii {
         for (e_frac, psi_deg) in POSES {
-            let (o, h, f) = check(scale, r, e_frac * lw, f64::to_radians(psi_deg), cond, tol);
+            let (o, h, f) = check(
+                scale,
+                r,
+                e_frac * lw,
+                f64::to_radians(psi_deg),
+                cond,
+                tol,
+                policy,
+            );
             if o.is_finite() {
                 worst = (worst.0.max(o), worst.1.max(h));
             }
@@ -316,114 +348,30 @@ fn sweep(scale: &Scale, radii: &[Option<f64>], cond: Cond, tol: Tol) -> Vec<Stri
 }
 
 // Measured accuracy (debug build, one frame at standstill, so the search
-// region is 0.8..1.6 m ahead at 1:10 and 7..15 m full size; values are the
-// worst over the five poses of `POSES`):
-// - full size, clean, straight and R = ±500, ±150, ±60 m: offset 1.9 % of
-//   the lane width, heading 0.90° (spec 0.5° missed at R = ±60 m only);
-// - full size, noise + shadows, straight and R = −150 m: 2.4 %, 0.81° (spec met);
-// - 1:10, clean, straight and R = ±50 m: heading 0.71° (spec 0.5° missed);
-// - 1:10, clean, R = ±10 m: heading up to 2.0°; R = ±4 m: up to 2.5° with one
-//   wrong detection (16°) and one wrong curvature sign; R = ±2 m: mostly
-//   OneSide (the inner line leaves the fitted y(x) model);
-// - 1:10, noise + shadows: straight 1.7°, R = 10 m 2.3°, R = −4 m up to 18°.
-// The tests below assert the spec where it is met and the measured bounds
-// (slightly rounded up) elsewhere; `*_spec` tests marked `#[ignore]` assert
-// the targets on the cases that miss them (run with `--ignored`).
+// region is 0.4..2.0 m ahead at 1:10, 7..15 m full size and 2.6..5 m with
+// the monosim camera; values are the worst over the five poses of `POSES`;
+// scalars from the concentric arc model, `LaneModel::Arc`):
+// - full size, clean, straight and R = +-500, +-150, +-60 m: offset 1.3 % of
+//   the lane width, heading 0.45 deg (7 m of extrapolation to the rear axle);
+// - full size, noise + shadows, straight and R = -150 m: 1.5 %, 0.49 deg;
+// - 1:10, clean, straight and R = +-50, +-10, +-4 m: 0.5 %, 0.33 deg;
+// - 1:10, clean, R = +-2 m: 0.34 %, 0.34 deg (OneSide on 8 of 10 poses, below);
+// - 1:10, noise + shadows, straight, R = 10, -4 m: 0.6 %, 0.43 deg; R = 2 m:
+//   1.1 %, 0.85 deg;
+// - monosim camera and painting, straight: 0.3 %, 0.09 deg; R = +-20 m:
+//   0.5 %, 0.21 deg.
+// Every case meets the spec (2 % and 0.5 deg clean, twice that
+// with noise and shadows), curvature sign right, status Ok except where a
+// line is out of the camera's view.
+// The R = +-2 m hairpins at 1:10: the inner line (radius 1.6 m) runs along
+// the edge of the camera's field of view (horizontal half angle 40 deg); in
+// 6 of the 10 poses it never enters the image and in 2 more it is inside
+// over only 0.3 m and 0.56 m (`visible_extent`), where the estimate is
+// `OneSide` (from the outer line and the lane width, still within the
+// accuracy spec); `f1tenth_hairpin_2m_both_lines_seen_spec` (ignored)
+// asserts status `Ok` wherever both lines are in view and fails on those two.
 
 #[test]
-fn full_size_clean_within_spec_offset() {
-    let s = full_size();
-    let radii = [
-        None,
-        Some(500.0),
-        Some(-500.0),
-        Some(150.0),
-        Some(-150.0),
-        Some(60.0),
-        Some(-60.0),
-    ];
-    let tol = Tol {
-        offset: 0.02,
-        heading_deg: 1.0,
-    };
-    let f = sweep(&s, &radii, Cond::Clean, tol);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-fn full_size_noise_and_shadows_within_spec() {
-    let s = full_size();
-    let f = sweep(&s, &[None, Some(-150.0)], Cond::NoiseShadows, SPEC_NOISY);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-fn f1tenth_straight_and_gentle_curves_clean() {
-    let s = f1tenth();
-    let tol = Tol {
-        offset: 0.02,
-        heading_deg: 0.8,
-    };
-    let f = sweep(&s, &[None, Some(50.0), Some(-50.0)], Cond::Clean, tol);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-fn f1tenth_10m_curves_clean_measured_bound() {
-    let s = f1tenth();
-    let tol = Tol {
-        offset: 0.04,
-        heading_deg: 2.5,
-    };
-    let f = sweep(&s, &[Some(10.0), Some(-10.0)], Cond::Clean, tol);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-fn f1tenth_straight_noise_and_shadows_measured_bound() {
-    let s = f1tenth();
-    let tol = Tol {
-        offset: 0.04,
-        heading_deg: 2.0,
-    };
-    let f = sweep(&s, &[None], Cond::NoiseShadows, tol);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-#[ignore = "known gap: heading error above 0.5 deg (see the measured accuracy above)"]
-fn f1tenth_all_radii_clean_spec() {
-    let s = f1tenth();
-    let radii = [
-        None,
-        Some(50.0),
-        Some(-50.0),
-        Some(10.0),
-        Some(-10.0),
-        Some(4.0),
-        Some(-4.0),
-        Some(2.0),
-        Some(-2.0),
-    ];
-    let f = sweep(&s, &radii, Cond::Clean, SPEC_CLEAN);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-#[ignore = "known gap: 1:10 tight curves with noise and shadows (see above)"]
-fn f1tenth_noise_and_shadows_spec() {
-    let s = f1tenth();
-    let f = sweep(
-        &s,
-        &[None, Some(10.0), Some(-4.0), Some(2.0)],
-        Cond::NoiseShadows,
-        SPEC_NOISY,
-    );
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-#[ignore = "known gap: heading 0.9 deg at R = 60 m full size"]
 fn full_size_clean_spec() {
     let s = full_size();
     let radii = [
@@ -436,6 +384,71 @@ fn full_size_clean_spec() {
         Some(-60.0),
     ];
     let f = sweep(&s, &radii, Cond::Clean, SPEC_CLEAN);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn full_size_noise_and_shadows_within_spec() {
+    let s = full_size();
+    let f = sweep(&s, &[None, Some(-150.0)], Cond::NoiseShadows, SPEC_NOISY);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn f1tenth_all_radii_clean_spec() {
+    let s = f1tenth();
+    let radii = [
+        None,
+        Some(50.0),
+        Some(-50.0),
+        Some(10.0),
+        Some(-10.0),
+        Some(4.0),
+        Some(-4.0),
+    ];
+    let f = sweep(&s, &radii, Cond::Clean, SPEC_CLEAN);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn f1tenth_hairpin_2m_clean_spec() {
+    // Offset, heading and curvature sign within spec on every pose; OneSide
+    // accepted (the inner line is out of the camera's view, see above).
+    let s = f1tenth();
+    let f = sweep_with(
+        &s,
+        &[Some(2.0), Some(-2.0)],
+        Cond::Clean,
+        SPEC_CLEAN,
+        OneSide::Allowed,
+    );
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+#[ignore = "known gap: R = +-2 m at 1:10, two poses OneSide although the inner line is in view over 0.3 m / 0.56 m (see above)"]
+fn f1tenth_hairpin_2m_both_lines_seen_spec() {
+    let s = f1tenth();
+    let f = sweep(&s, &[Some(2.0), Some(-2.0)], Cond::Clean, SPEC_CLEAN);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn f1tenth_noise_and_shadows_spec() {
+    let s = f1tenth();
+    let mut f = sweep(
+        &s,
+        &[None, Some(10.0), Some(-4.0)],
+        Cond::NoiseShadows,
+        SPEC_NOISY,
+    );
+    f.extend(sweep_with(
+        &s,
+        &[Some(2.0)],
+        Cond::NoiseShadows,
+        SPEC_NOISY,
+        OneSide::Allowed,
+    ));
     assert!(f.is_empty(), "{f:#?}");
 }
 
@@ -552,7 +565,6 @@ fn monosim_preset_straight_within_spec() {
 }
 
 #[test]
-#[ignore = "known gap: monosim R = 20 m: heading up to 3.5 deg, two OneSide (the bird's-eye starts 2.6 m ahead)"]
 fn monosim_preset_curves_spec() {
     let f = sweep(
         &monosim(),
@@ -563,70 +575,3 @@ fn monosim_preset_curves_spec() {
     assert!(f.is_empty(), "{f:#?}");
 }
 
-#[test]
-#[ignore]
-fn zz_debug() {
-    let s = if std::env::var("DBG_MONO").is_ok() { monosim() } else { f1tenth() };
-    for (r, e, p) in [(-2.0, 0.08, -5.0), (2.0, -0.12, 5.0)] {
-        let lw = s.style.lane_width;
-        let span = (15.0 * lw).min(0.9 * std::f64::consts::PI * f64::abs(r));
-        let road = curved_road(r, -2.0 * lw, span, &s.style).unwrap();
-        let pose = [0.0, e, f64::to_radians(p)];
-        let truth = road.lane_truth(pose).unwrap();
-        let mut cam = SynthCamera::new(s.synth.clone(), road.ground().unwrap()).unwrap();
-        let mut pipe = LanePipeline::new(s.pipe.clone()).unwrap();
-        let img = cam.render(pose).unwrap();
-        let est = pipe.process(&img, 0.0).unwrap().clone();
-        println!("R={r} e={e} p={p}: {:?} off {:.4}/{:.4} head {:.3}/{:.3} deg k {:.4}/{:.4} w {:.4} arc {}", est.status, est.lateral_offset, truth.lateral_offset, est.heading_error.to_degrees(), truth.heading_error.to_degrees(), est.curvature, truth.curvature, est.lane_width, est.center_arc.is_some());
-        let (lp, rp) = pipe.tracker().line_pixels();
-        println!("  method {:?} px {} {}", pipe.tracker().method(), lp.len(), rp.len());
-        if let Ok(d) = std::env::var("DBG_DIR") {
-            lanekit::pipeline::draw_overlay(&pipe).save(format!("{d}/dbg_{r}_{e}_{p}.png")).unwrap();
-        }
-    }
-}
-
-#[test]
-#[ignore]
-fn zz_debug_rows() {
-    let mono = std::env::var("DBG_MONO").is_ok();
-    let full = std::env::var("DBG_FULL").is_ok();
-    let s = if mono { monosim() } else if full { full_size() } else { f1tenth() };
-    let (r, e, p): (f64, f64, f64) = if mono { (20.0, 0.1, -5.0) } else if full { (500.0, 0.0, 0.0) } else { (10.0, 0.16, 3.0) };
-    let lw = s.style.lane_width;
-    let span = (15.0 * lw).min(0.9 * std::f64::consts::PI * r.abs());
-    let road = curved_road(r, -2.0 * lw, span, &s.style).unwrap();
-    let pose = [0.0, e, p.to_radians()];
-    let mut cam = SynthCamera::new(s.synth.clone(), road.ground().unwrap()).unwrap();
-    let mut pipe = LanePipeline::new(s.pipe.clone()).unwrap();
-    let img = cam.render(pose).unwrap();
-    pipe.process(&img, 0.0).unwrap();
-    let map = *pipe.metric_map();
-    let bin = pipe.binary();
-    println!("{:?}", pipe.estimate());
-    let (w, h) = bin.dimensions();
-    let (sp, cp) = pose[2].sin_cos();
-    for side in [0.5f64, -0.5] {
-        let rad = r - side * lw;
-        for v in (0..h).step_by(if full { 20 } else { 10 }) {
-            let x = map.row_to_x(v as f64);
-            // world point on the circle with vehicle x = x: bisection over the arc angle
-            let f = |t: f64| {
-                let (wx, wy) = (rad * t.sin(), r - rad * t.cos());
-                let (dx, dy) = (wx - pose[0], wy - pose[1]);
-                (cp * dx + sp * dy, -sp * dx + cp * dy)
-            };
-            let (mut a, mut b) = (-0.5f64, 1.2f64);
-            if (f(a).0 - x) * (f(b).0 - x) > 0.0 { continue; }
-            for _ in 0..60 { let m = 0.5 * (a + b); if (f(a).0 - x) * (f(m).0 - x) <= 0.0 { b = m } else { a = m } }
-            let y = f(a).1;
-            let c = map.y_to_col(y);
-            let (lo, hi) = ((c - 10.0).max(0.0) as u32, ((c + 10.0) as u32).min(w - 1));
-            let (mut n, mut sum) = (0, 0.0);
-            let (mut sw, mut swu) = (0.0, 0.0);
-            let birds = pipe.birds_eye();
-            for u in lo..=hi { if bin.get_pixel(u, v).0[0] != 0 { n += 1; sum += u as f64; let g = pipe.intensity().get_pixel(u, v).0[0] as f64 - 140.0; let _ = birds; if g > 0.0 { sw += g; swu += g * u as f64; } } }
-            if n > 0 { println!("side {side} x {x:.2} truth col {c:.2} meas {:.2} n {n} diff {:+.2} wdiff {:+.2}", sum / n as f64, sum / n as f64 - c, swu / sw - c); }
-        }
-    }
-}
