@@ -1724,8 +1724,8 @@ impl LaneTracker {
                 collect_around_arc(binary, intensity, &line, map, margin, row_top, out);
             }
         }
-        let fit = fit_concentric_weighted(&self.pts_left, &self.pts_right, width, &opts)
-            .unwrap_or(first);
+        let fit =
+            fit_concentric_weighted(&self.pts_left, &self.pts_right, width, &opts).unwrap_or(first);
         self.arc_ok(&fit, use_left && use_right, map)
             .then_some((fit.center, fit.width))
     }
@@ -1802,7 +1802,8 @@ impl LaneTracker {
             });
         let coverage = ((hi - lo) / (x_hi - x_lo).max(f64::MIN_POSITIVE)).min(1.0);
         if n < self.cfg.min_line_pixels.max(self.degree + 1)
-            || !(coverage >= 0.25 * self.cfg.min_row_coverage)
+            || coverage.is_nan()
+            || coverage < 0.25 * self.cfg.min_row_coverage
         {
             return None;
         }
@@ -1816,8 +1817,7 @@ impl LaneTracker {
             pf.push(p[0], p[1]);
         }
         let poly = pf.solve().ok()?;
-        let fit =
-            fit_concentric_weighted(&self.pts_left, &self.pts_right, f64::NAN, &opts).ok()?;
+        let fit = fit_concentric_weighted(&self.pts_left, &self.pts_right, f64::NAN, &opts).ok()?;
         self.arc_ok(&fit, true, map)
             .then_some((fit.center, fit.width, poly, n, coverage))
     }
@@ -2049,5 +2049,39 @@ impl LaneTracker {
             reference_x: xr,
             center_arc: arc.map(|(c, _)| c),
         };
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod arc_estimate_tests {
+    use super::*;
+
+    #[test]
+    fn sample_center_uses_the_arc_when_present() {
+        let arc = LaneArc {
+            offset: 0.1,
+            heading: 0.05,
+            curvature: 0.25,
+        };
+        let est = LaneEstimate {
+            status: LaneStatus::Ok,
+            center: Some(Poly::new(&[0.0, 0.0, 1.0]).unwrap()),
+            center_arc: Some(arc),
+            ..LaneEstimate::default()
+        };
+        let mut pts = [[0.0; 4]; 8];
+        assert_eq!(est.sample_center(-0.5, 0.5, &mut pts), 8);
+        for p in &pts {
+            assert!(arc.signed_distance([p[0], p[1]]).abs() < 1e-12, "{p:?}");
+            assert_eq!(p[3], 0.25);
+        }
+        // Without the arc the polynomial is sampled.
+        let poly_only = LaneEstimate {
+            center_arc: None,
+            ..est.clone()
+        };
+        assert_eq!(poly_only.sample_center(2.0, 1.0, &mut pts[..1]), 1);
+        assert!((pts[0][1] - 4.0).abs() < 1e-12);
     }
 }

@@ -190,8 +190,8 @@ fn check(
             est.right_pixels
         );
     }
-    let status_ok = est.status == LaneStatus::Ok
-        || (one_side_ok && est.status == LaneStatus::OneSide);
+    let status_ok =
+        est.status == LaneStatus::Ok || (one_side_ok && est.status == LaneStatus::OneSide);
     if !status_ok {
         return (
             f64::NAN,
@@ -575,3 +575,37 @@ fn monosim_preset_curves_spec() {
     assert!(f.is_empty(), "{f:#?}");
 }
 
+#[test]
+fn sample_center_follows_a_hairpin_beyond_the_view() {
+    // The MPC reference: sample the centre line from the rear axle for 31
+    // steps of 0.1 m (beyond the 2 m view and past the bend's extreme in x
+    // at 2 m, where sampling goes on along the arc: about 3.4 m of path);
+    // every sample must lie on the true centre circle (R = 2 m, centre at
+    // world (0, 2)) within 2 cm (2.5 % of the lane width; the estimate's
+    // 0.7 % curvature error gives 1.1 cm 3.3 m along the bend) with the
+    // true heading.
+    let s = f1tenth();
+    let r = 2.0;
+    let road = curved_road(r, -1.6, 5.0, &s.style).unwrap();
+    let pose = [0.0, 0.16, 3f64.to_radians()];
+    let (est, _) = run(&s, &road, pose, Cond::Clean, 1);
+    assert!(est.center_arc.is_some(), "{est:?}");
+    let mut pts = [[0.0; 4]; 31];
+    assert_eq!(est.sample_center(0.0, 0.1, &mut pts), 31);
+    let (sn, cs) = pose[2].sin_cos();
+    for p in &pts {
+        // Vehicle to world.
+        let (wx, wy) = (
+            pose[0] + cs * p[0] - sn * p[1],
+            pose[1] + sn * p[0] + cs * p[1],
+        );
+        let dist = (wx.hypot(wy - r) - r).abs();
+        assert!(dist < 0.02, "{p:?}: {dist} m off the centre line");
+        // Direction of the circle there (counter-clockwise tangent), in the vehicle frame.
+        let tangent = wx.atan2(r - wy) - pose[2];
+        let dh = (p[2] - tangent + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        assert!(dh.abs() < 1f64.to_radians(), "{p:?}: heading off by {dh}");
+        assert!((p[3] - 0.5).abs() < 0.02);
+    }
+}
