@@ -103,12 +103,27 @@ impl PipelineConfig {
     /// centres, 0.05 m white lines on grey asphalt
     /// ([`crate::synth::RoadStyle::f1tenth`]).
     ///
-    /// Bird's-eye grid 0.8..2.6 m ahead, ±1.0 m, 100 px/m (200x180): the
-    /// camera sees ±0.42 m at 0.6 m ahead, so both lines of a 0.8 m lane are in
-    /// view from about 0.8 m ahead even with the car 0.16 m off centre.
+    /// Bird's-eye grid 0.4..2.6 m ahead, ±1.0 m, 100 px/m (200x220). Where
+    /// the camera sees the ground: its bottom row looks 52.3° down (20° pitch plus
+    /// atan(240/380)), i.e. 0.12 m ahead of the lens, x = 0.22 m; its
+    /// half-width on the ground is 0.842 × the optical depth
+    /// (`320/380`), ±0.28 m at x = 0.4 m, ±0.44 m at 0.6 m, ±0.75 m at 1.0 m.
+    /// So both lines of a centred car (±0.4 m) are in view from x ≈ 0.56 m,
+    /// the nearer line of a car 0.16 m off centre from x ≈ 0.4 m and the
+    /// farther one from ≈ 0.75 m; the grid starts where the first line
+    /// appears, because the arc model ([`LaneModel::Arc`]) uses each line
+    /// over whatever stretch it is seen (data near the car pin the heading
+    /// at the rear axle). ROI far edge `clamp(2.0 + 0.4 v, 1.8, 2.6)` m: at
+    /// 2 m a bird's-eye pixel is still about two camera pixels wide
+    /// laterally, and 1.6 m of seen lane fixes the curvature four times
+    /// better than the 0.8 m of a 0.8..1.6 m region. 12 windows (13 rows
+    /// each) with slope prediction
+    /// ([`TrackerConfig::window_slope_prediction`]) follow the inner line of
+    /// an R = 2 m bend (1.6 m radius, up to ~1.3 px sideways per row).
     /// Binarization: grey > 140 (white paint on grey-80 asphalt), 5x5 blur,
-    /// 3x3 opening. ROI far edge `clamp(1.6 + 0.4 v, 1.5, 2.6)` m. Lines are fitted with
-    /// degree 2; tracker widths 0.5..1.2 m.
+    /// 3x3 opening. Lines are fitted with degree 2 (the polynomial fields);
+    /// the scalars come from the concentric arc fit, weighted by the blurred
+    /// grey level above 140; tracker widths 0.5..1.2 m.
     pub fn synthetic_f1tenth() -> Self {
         let grid = BirdsEyeGrid {
             x_near: 0.4,
@@ -179,7 +194,14 @@ impl PipelineConfig {
     /// the rear axle, pitched 30° down; lane = two white lines at ±0.5 m,
     /// 0.113 m wide on black. Thresholds HSV V > 30, 5x5 blur, 5x5 opening
     /// ([`ThresholdConfig::monosim`]). Grid 2.6..6.6 m ahead, ±1.5 m, 80 px/m
-    /// (240x320). ROI `clamp(4 + 1.0 v, 4, 6.6)` m.
+    /// (240x320): the bottom image row looks 61° down (30° + atan(240/400)),
+    /// x = 2.46 m, and the ground half-width there is ±0.75 m, so both lines
+    /// (±0.5 m) are in view from the grid's near edge for a centred car. ROI
+    /// `clamp(5 + 1.0 v, 5, 6.6)` m: the 2.4 m of lane seen at standstill
+    /// pin the curvature, hence the heading 2.6 m back at the rear axle
+    /// (at R = 20 m a 2.6..4 m region gave 0.8° heading errors), and let
+    /// a line that leaves the view near the car (car 0.2 m off centre) be
+    /// found further ahead.
     pub fn monosim() -> Self {
         let grid = BirdsEyeGrid {
             x_near: 2.6,

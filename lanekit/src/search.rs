@@ -19,7 +19,10 @@
 //! 5. [`polyfit`] / [`fit_pixels`]: least squares by Givens-rotation QR on a
 //!    centred and scaled abscissa (never the normal equations);
 //! 6. [`LaneTracker`]: search-around with a sliding-window fallback,
-//!    smoothing, sanity checks and inference of a lost side;
+//!    smoothing, sanity checks and inference of a lost side; with
+//!    [`LaneModel::Arc`] the two lines' pixels (in metres) are also fitted as
+//!    concentric circular arcs ([`crate::arc::fit_concentric_weighted`]),
+//!    which give the scalars;
 //! 7. [`LaneEstimate`]: the output in the vehicle frame for the controller.
 //!
 //! The region of interest follows the speed ([`RoiConfig`]): its far edge is
@@ -1063,9 +1066,14 @@ pub enum LaneStatus {
 /// the rear axle centre on the ground unless the mount says otherwise).
 ///
 /// Polynomials are `y(x)`: lateral position (m, left +) as a function of the
-/// distance ahead (m). Scalars are evaluated at `x = reference_x`
-/// (0 by default, i.e. at the vehicle origin; the fit is extrapolated from
-/// the bird's-eye region, see [`TrackerConfig::reference_x`]):
+/// distance ahead (m). Scalars are evaluated at `x = reference_x` (0 by
+/// default, i.e. at the vehicle origin). With [`LaneModel::Arc`] (the
+/// default) they come from the concentric arc fit, see
+/// [`LaneEstimate::center_arc`] and [`LaneModel::Arc`] for the formulas
+/// (exact at the vehicle origin for straight and constant-radius roads);
+/// with [`LaneModel::Polynomial`] (or when the arc fails its checks) from
+/// the polynomial centre line extrapolated from the bird's-eye region (see
+/// [`TrackerConfig::reference_x`]):
 /// - `lateral_offset = -center(x_ref)`: positive when the car is LEFT of the centre line (e_y);
 /// - `heading_error = -atan(center'(x_ref))`: car heading minus lane heading,
 ///   positive when the car points left of the lane;
