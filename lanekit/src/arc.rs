@@ -90,8 +90,23 @@ impl LaneArc {
     /// Local coordinates `(u, v)` of `p` along the tangent and the left
     /// normal at the foot (m).
     fn local(&self, p: [f64; 2]) -> (f64, f64) {
-        let (s, c) = self.heading.sin_cos();
+        self.local_sc(p, self.heading.sin_cos())
+    }
+
+    /// [`Self::local`] with the heading's `(sin, cos)` precomputed.
+    #[inline]
+    fn local_sc(&self, p: [f64; 2], (s, c): (f64, f64)) -> (f64, f64) {
         (p[0] * c + p[1] * s, -p[0] * s + p[1] * c + self.offset)
+    }
+
+    /// [`Self::signed_distance`] with the heading's `(sin, cos)` precomputed.
+    #[inline]
+    fn distance_sc(&self, p: [f64; 2], sc: (f64, f64)) -> f64 {
+        let (u, v) = self.local_sc(p, sc);
+        let k = self.curvature;
+        let a = k * (u * u + v * v) - 2.0 * v;
+        let s = (1.0 + k * a).max(0.0).sqrt();
+        -a / (1.0 + s)
     }
 
     /// Signed distance of the point `p = [x, y]` (m, vehicle frame) from the
@@ -100,11 +115,7 @@ impl LaneArc {
     /// circle's centre (where the nearest point is on the far side) give the
     /// distance to the full circle.
     pub fn signed_distance(&self, p: [f64; 2]) -> f64 {
-        let (u, v) = self.local(p);
-        let k = self.curvature;
-        let a = k * (u * u + v * v) - 2.0 * v;
-        let s = (1.0 + k * a).max(0.0).sqrt();
-        -a / (1.0 + s)
+        self.distance_sc(p, self.heading.sin_cos())
     }
 
     /// Signed distance of `p` from the arc (m, left +) and the arc's tangent
@@ -234,7 +245,7 @@ impl Default for ArcFitOptions {
     fn default() -> Self {
         Self {
             max_iterations: 20,
-            tolerance: 1e-12,
+            tolerance: 1e-10,
             trim_sigma: 3.0,
             trim_floor: 1e-6,
         }
@@ -280,6 +291,9 @@ pub struct ConcentricFit {
 /// Number of unknowns at most: e, θ, κ, w.
 const NP: usize = 4;
 
+/// Largest number of step halvings per Gauss–Newton iteration.
+const MAX_HALVINGS: usize = 8;
+
 /// Streaming least squares by Givens rotations: `min ‖J δ − r‖`.
 #[derive(Debug, Clone, Copy)]
 struct Givens<const N: usize> {
@@ -309,7 +323,7 @@ impl<const N: usize> Givens<N> {
                 continue;
             }
             let ak = self.r[k][k];
-            let h = ak.hypot(bk);
+            let h = (ak * ak + bk * bk).sqrt();
             let (c, s) = (ak / h, bk / h);
             for j in k..=n {
                 let rk = self.r[k][j];
@@ -353,15 +367,23 @@ struct Params {
 /// Which points enter a pass: all, or those within `limit` of the arc model.
 #[derive(Debug, Clone, Copy)]
 struct Gate {
-    prev: Option<Params>,
+    prev: Option<(Params, (f64, f64))>,
     limit: f64,
 }
 
 impl Gate {
+    fn around(q: Params, limit: f64) -> Self {
+        Self {
+            prev: Some((q, q.arc.heading.sin_cos())),
+            limit,
+        }
+    }
+
+    #[inline]
     fn keep(&self, p: [f64; 2], side: f64) -> bool {
         match self.prev {
             None => true,
-            Some(q) => (q.arc.signed_distance(p) - side * 0.5 * q.width).abs() <= self.limit,
+            Some((q, sc)) => (q.arc.distance_sc(p, sc) - side * 0.5 * q.width).abs() <= self.limit,
         }
     }
 }
@@ -514,9 +536,9 @@ fn algebraic_start<P: ArcPoint>(
 /// w.r.t. `(e, θ, κ, w)`:
 /// `∂d/∂e = (1 − κv)/S`, `∂d/∂θ = −u(1 − κe)/S`,
 /// `∂d/∂κ = −(u² + v²)/(2S) + A²/(2S(1 + S)²)`, `S = √(1 + κA)`.
-fn residual_row(q: &Params, p: [f64; 2], side: f64) -> Option<(f64, [f64; 4])> {
+fn residual_row(q: &Params, sc: (f64, f64), p: [f64; 2], side: f64) -> Option<(f64, [f64; 4])> {
     let arc = &q.arc;
-    let (u, v) = arc.local(p);
+    let (u, v) = arc.local_sc(p, sc);
     let k = arc.curvature;
     let a = k * (u * u + v * v) - 2.0 * v;
     let s2 = 1.0 + k * a;
@@ -536,11 +558,12 @@ fn cost<P: ArcPoint>(q: &Params, left: &[P], right: &[P], gate: Gate) -> (f64, f
     let mut c = 0.0;
     let mut sw = 0.0;
     let mut n = 0;
+    let sc = q.arc.heading.sin_cos();
     for (p, s, w) in points(left, right) {
         if !gate.keep(p, s) {
             continue;
         }
-        let d = q.arc.signed_distance(p) - s * 0.5 * q.width;
+        let d = q.arc.distance_sc(p, sc) - s * 0.5 * q.width;
         c += w * d * d;
         sw += w;
         n += 1;
@@ -565,11 +588,12 @@ fn gauss_newton<P: ArcPoint>(
     while it < opts.max_iterations {
         it += 1;
         let mut g = Givens::<NP>::new(np);
+        let sc = q.arc.heading.sin_cos();
         for (p, s, w) in points(left, right) {
             if !gate.keep(p, s) {
                 continue;
             }
-            if let Some((r, row)) = residual_row(&q, p, s) {
+            if let Some((r, row)) = residual_row(&q, sc, p, s) {
                 let sw = w.sqrt();
                 g.push(&row.map(|v| sw * v), -sw * r);
             }
@@ -577,7 +601,15 @@ fn gauss_newton<P: ArcPoint>(
         let Some(delta) = g.solve() else { break };
         let mut step = 1.0;
         let mut accepted = false;
-        for _ in 0..30 {
+        let c_before = c;
+        let size = (delta[0].abs())
+            .max(delta[1].abs() * extent)
+            .max(delta[2].abs() * extent * extent)
+            .max(if fit_width { delta[3].abs() } else { 0.0 });
+        if size <= opts.tolerance.max(1e-15) {
+            break; // converged: the full step is negligible
+        }
+        for h in 0..MAX_HALVINGS {
             let cand = Params {
                 arc: LaneArc {
                     offset: q.arc.offset + step * delta[0],
@@ -597,13 +629,16 @@ fn gauss_newton<P: ArcPoint>(
                 accepted = true;
                 break;
             }
+            // The full step at the minimum, within round-off: converged.
+            if h == 0 && cc.is_finite() && cc <= c * (1.0 + 1e-10) {
+                break;
+            }
             step *= 0.5;
         }
-        let size = (delta[0].abs())
-            .max(delta[1].abs() * extent)
-            .max(delta[2].abs() * extent * extent)
-            .max(if fit_width { delta[3].abs() } else { 0.0 });
-        if !accepted || step * size <= opts.tolerance.max(1e-15) {
+        // Converged: no decrease, a negligible step, or a relative cost
+        // decrease at round-off level.
+        if !accepted || step * size <= opts.tolerance.max(1e-15) || c_before - c <= 1e-10 * c_before
+        {
             break;
         }
     }
@@ -707,10 +742,7 @@ pub fn fit_concentric_weighted<P: ArcPoint>(
     let mut rms = (c / sw.max(f64::MIN_POSITIVE)).sqrt();
     let mut used = used;
     if opts.trim_sigma > 0.0 {
-        let trim = Gate {
-            prev: Some(q),
-            limit: (opts.trim_sigma * rms).max(opts.trim_floor),
-        };
+        let trim = Gate::around(q, (opts.trim_sigma * rms).max(opts.trim_floor));
         let (_, _, kept) = cost(&q, left, right, trim);
         if kept < used && kept >= if both { 5 } else { 3 } {
             let (q2, it2) = gauss_newton(q, left, right, both, trim, opts, extent);

@@ -1720,8 +1720,15 @@ impl LaneTracker {
             self.pts_right.clear();
         }
         let opts = self.arc_opts(map);
+        // The first fit only places the bands of the refit: one
+        // Gauss–Newton step from the algebraic start, no trimming.
+        let seed = ArcFitOptions {
+            max_iterations: 1,
+            trim_sigma: 0.0,
+            ..opts
+        };
         let first: ConcentricFit =
-            fit_concentric_weighted(&self.pts_left, &self.pts_right, width, &opts).ok()?;
+            fit_concentric_weighted(&self.pts_left, &self.pts_right, width, &seed).ok()?;
         let margin = self.cfg.search_margin_px;
         for (used, d, out) in [
             (use_left, 0.5, &mut self.pts_left),
