@@ -1257,7 +1257,12 @@ pub enum LaneModel {
     /// both lines' curvatures are within `max_curvature` and the RMS
     /// geometric residual is within `parallel_max_rms_px` (converted to
     /// metres by the lateral pixel size); otherwise the polynomial checks
-    /// and scalars are used for that frame.
+    /// and scalars are used for that frame. The fit is refined once on
+    /// the pixels within `search_margin_px` of the first fit's lines (whole
+    /// cross-sections, not cut by window edges), and when only one line was
+    /// found, the other is searched for around the arc shifted by the lane
+    /// width (found: status `Ok`; not found: `OneSide`, scalars from the one
+    /// line's arc and the width).
     #[default]
     Arc,
 }
