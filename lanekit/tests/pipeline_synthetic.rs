@@ -366,8 +366,10 @@ fn sweep_with(
 // The R = +-2 m hairpins at 1:10: the inner line (radius 1.6 m) runs along
 // the edge of the camera's field of view (horizontal half angle 40 deg); in
 // 6 of the 10 poses it never enters the image and in 2 more it is inside
-// over only 0.3 m and 0.56 m (`visible_extent`), where the estimate is
-// `OneSide` (from the outer line and the lane width, still within the
+// over only 0.3 m and 0.56 m (`visible_extent`), running along the
+// image's side edge, where its bird's-eye runs touch the field-of-view
+// border and are discarded (`LanePipeline::valid_mask`); there the estimate
+// is `OneSide` (from the outer line and the lane width, still within the
 // accuracy spec); `f1tenth_hairpin_2m_both_lines_seen_spec` (ignored)
 // asserts status `Ok` wherever both lines are in view and fails on those two.
 
