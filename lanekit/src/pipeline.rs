@@ -23,11 +23,12 @@
 
 use image::{GrayImage, Rgb, RgbImage};
 
-use crate::color::ColorChannel;
-use crate::filter::{FilterScratch, ThresholdConfig};
+use crate::color::{channel_into, ColorChannel};
+use crate::filter::{gaussian_blur_into, FilterScratch, ThresholdConfig};
 use crate::geometry::{perspective_transform, BirdsEyeGrid};
 use crate::search::{
-    LaneEstimate, LaneTracker, MetricMap, RoiConfig, Side, TrackerConfig, Window, WindowConfig,
+    LaneEstimate, LaneModel, LaneTracker, MetricMap, RoiConfig, Side, TrackerConfig, Window,
+    WindowConfig,
 };
 use crate::synth::SynthConfig;
 use crate::warp::{BirdsEye, GeometryChain, RemapTable};
@@ -102,15 +103,30 @@ impl PipelineConfig {
     /// centres, 0.05 m white lines on grey asphalt
     /// ([`crate::synth::RoadStyle::f1tenth`]).
     ///
-    /// Bird's-eye grid 0.8..2.6 m ahead, ±1.0 m, 100 px/m (200x180): the
-    /// camera sees ±0.42 m at 0.6 m ahead, so both lines of a 0.8 m lane are in
-    /// view from about 0.8 m ahead even with the car 0.16 m off centre.
+    /// Bird's-eye grid 0.4..2.6 m ahead, ±1.0 m, 100 px/m (200x220). Where
+    /// the camera sees the ground: its bottom row looks 52.3° down (20° pitch plus
+    /// atan(240/380)), i.e. 0.12 m ahead of the lens, x = 0.22 m; its
+    /// half-width on the ground is 0.842 × the optical depth
+    /// (`320/380`), ±0.28 m at x = 0.4 m, ±0.44 m at 0.6 m, ±0.75 m at 1.0 m.
+    /// So both lines of a centred car (±0.4 m) are in view from x ≈ 0.56 m,
+    /// the nearer line of a car 0.16 m off centre from x ≈ 0.4 m and the
+    /// farther one from ≈ 0.75 m; the grid starts where the first line
+    /// appears, because the arc model ([`LaneModel::Arc`]) uses each line
+    /// over whatever stretch it is seen (data near the car pin the heading
+    /// at the rear axle). ROI far edge `clamp(2.0 + 0.4 v, 1.8, 2.6)` m: at
+    /// 2 m a bird's-eye pixel is still about two camera pixels wide
+    /// laterally, and 1.6 m of seen lane fixes the curvature four times
+    /// better than the 0.8 m of a 0.8..1.6 m region. 12 windows (13 rows
+    /// each) with slope prediction
+    /// ([`TrackerConfig::window_slope_prediction`]) follow the inner line of
+    /// an R = 2 m bend (1.6 m radius, up to ~1.3 px sideways per row).
     /// Binarization: grey > 140 (white paint on grey-80 asphalt), 5x5 blur,
-    /// 3x3 opening. ROI far edge `clamp(1.6 + 0.4 v, 1.5, 2.6)` m. Lines are fitted with
-    /// degree 2; tracker widths 0.5..1.2 m.
+    /// 3x3 opening. Lines are fitted with degree 2 (the polynomial fields);
+    /// the scalars come from the concentric arc fit, weighted by the blurred
+    /// grey level above 140; tracker widths 0.5..1.2 m.
     pub fn synthetic_f1tenth() -> Self {
         let grid = BirdsEyeGrid {
-            x_near: 0.8,
+            x_near: 0.4,
             x_far: 2.6,
             y_left: 1.0,
             y_right: -1.0,
@@ -141,7 +157,7 @@ impl PipelineConfig {
                 second: None,
             },
             windows: WindowConfig {
-                n_windows: 9,
+                n_windows: 12,
                 margin_px: 12,
                 min_pixels: 15,
                 lane_width_px_prior: 80.0,
@@ -150,9 +166,9 @@ impl PipelineConfig {
                 min_base_count: 5,
             },
             roi: RoiConfig {
-                d0: 1.6,
+                d0: 2.0,
                 t_preview: 0.4,
-                d_min: 1.5,
+                d_min: 1.8,
                 d_max: 2.6,
             },
             tracker: TrackerConfig {
@@ -178,7 +194,14 @@ impl PipelineConfig {
     /// the rear axle, pitched 30° down; lane = two white lines at ±0.5 m,
     /// 0.113 m wide on black. Thresholds HSV V > 30, 5x5 blur, 5x5 opening
     /// ([`ThresholdConfig::monosim`]). Grid 2.6..6.6 m ahead, ±1.5 m, 80 px/m
-    /// (240x320). ROI `clamp(4 + 1.0 v, 4, 6.6)` m.
+    /// (240x320): the bottom image row looks 61° down (30° + atan(240/400)),
+    /// x = 2.46 m, and the ground half-width there is ±0.75 m, so both lines
+    /// (±0.5 m) are in view from the grid's near edge for a centred car. ROI
+    /// `clamp(5 + 1.0 v, 5, 6.6)` m: the 2.4 m of lane seen at standstill
+    /// pin the curvature, hence the heading 2.6 m back at the rear axle
+    /// (at R = 20 m a 2.6..4 m region gave 0.8° heading errors), and let
+    /// a line that leaves the view near the car (car 0.2 m off centre) be
+    /// found further ahead.
     pub fn monosim() -> Self {
         let grid = BirdsEyeGrid {
             x_near: 2.6,
@@ -214,9 +237,9 @@ impl PipelineConfig {
                 min_base_count: 5,
             },
             roi: RoiConfig {
-                d0: 4.0,
+                d0: 5.0,
                 t_preview: 1.0,
-                d_min: 4.0,
+                d_min: 5.0,
                 d_max: 6.6,
             },
             tracker: TrackerConfig {
@@ -352,6 +375,9 @@ impl PipelineConfig {
                 max_curvature: 0.1,
                 // Painted lines are 10-15 bird's-eye px wide (RMS 3-4 px alone).
                 parallel_max_rms_px: 10.0,
+                // Highway curves (R > 100 m) move a line under one pixel per
+                // row here: the slope prediction would only add jitter.
+                window_slope_prediction: false,
                 ..TrackerConfig::default()
             },
             poly_degree: 2,
@@ -424,6 +450,10 @@ pub struct LanePipeline {
     binary: GrayImage,
     valid: GrayImage,
     scratch: FilterScratch,
+    /// Blurred threshold channel (intensity weights of the arc fit).
+    intensity: GrayImage,
+    /// The unblurred channel, scratch for `intensity`.
+    channel: GrayImage,
     tracker: LaneTracker,
     row_top: u32,
     speed: f64,
@@ -464,6 +494,8 @@ impl LanePipeline {
             binary: GrayImage::new(w, h),
             valid,
             scratch: FilterScratch::new(),
+            intensity: GrayImage::new(w, h),
+            channel: GrayImage::new(w, h),
             tracker,
             row_top: 0,
             speed: 0.0,
@@ -474,6 +506,7 @@ impl LanePipeline {
             .threshold
             .apply_into(birds, p.cfg.order, &mut p.scratch, binary)?;
         p.row_top = p.cfg.roi.top_row(0.0, &p.map, h)?;
+        p.update_intensity()?;
         Ok(p)
     }
 
@@ -512,7 +545,35 @@ impl LanePipeline {
             .cfg
             .roi
             .top_row(speed_mps, &self.map, self.binary.height())?;
-        self.tracker.update(&self.binary, &self.map, self.row_top)
+        let weighted = self.update_intensity()?;
+        let intensity = weighted.then_some((&self.intensity, self.cfg.threshold.threshold));
+        self.tracker
+            .update_with_intensity(&self.binary, intensity, &self.map, self.row_top)
+    }
+
+    /// Whether the arc fit is weighted by intensity: the tracker asks for it,
+    /// the lane model is the arc, and the threshold has a single channel.
+    fn intensity_weighted(&self) -> bool {
+        let t = &self.cfg.tracker;
+        t.intensity_weights && t.lane_model == LaneModel::Arc && self.cfg.threshold.second.is_none()
+    }
+
+    /// Computes the blurred threshold channel of the bird's-eye image into
+    /// `intensity` when [`Self::intensity_weighted`]; returns whether it did.
+    fn update_intensity(&mut self) -> Result<bool, LaneError> {
+        if !self.intensity_weighted() {
+            return Ok(false);
+        }
+        let th = &self.cfg.threshold;
+        channel_into(&self.birds, self.cfg.order, th.channel, &mut self.channel)?;
+        gaussian_blur_into(
+            &self.channel,
+            th.blur_ksize,
+            th.blur_sigma,
+            &mut self.scratch,
+            &mut self.intensity,
+        )?;
+        Ok(true)
     }
 
     /// Forgets the tracking history (e.g. after a jump in the scene).
@@ -548,6 +609,13 @@ impl LanePipeline {
     /// The last binary bird's-eye mask (0/255).
     pub fn binary(&self) -> &GrayImage {
         &self.binary
+    }
+
+    /// The last blurred threshold channel of the bird's-eye image, whose
+    /// excess over the threshold weights the arc fit's pixels (all zero when
+    /// intensity weighting is off, see [`TrackerConfig::intensity_weights`]).
+    pub fn intensity(&self) -> &GrayImage {
+        &self.intensity
     }
 
     /// Where the bird's-eye image sees the camera frame, shrunk by the blur

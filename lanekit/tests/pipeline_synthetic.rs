@@ -150,6 +150,7 @@ fn check(
     psi: f64,
     cond: Cond,
     tol: Tol,
+    policy: OneSide,
 ) -> (f64, f64, Option<String>) {
     let lw = scale.style.lane_width;
     let road = match radius {
@@ -165,11 +166,40 @@ fn check(
     let truth = road.lane_truth(pose).unwrap();
     let (est, _) = run(scale, &road, pose, cond, 1);
     let ctx = format!("R={radius:?} e_y={e_y:.3} psi={:.1}deg", psi.to_degrees());
-    if est.status != LaneStatus::Ok {
+    // Both lines must be measured (status Ok) where the camera sees both;
+    // where one line is (nearly) outside the image, OneSide is the right
+    // answer, and its offset and heading (from the other line and the lane
+    // width) must still meet the tolerances.
+    let (vl, vr) = visible_extent(scale, &road, pose);
+    let one_side_ok = match policy {
+        OneSide::IfOutOfView => vl.min(vr) < MIN_VISIBLE_M,
+        OneSide::Allowed => true,
+    };
+    if std::env::var("LANEKIT_VERBOSE").is_ok() {
+        println!(
+            "  {ctx}: {:?} offset {:+.4} (truth {:+.4}) heading {:+.3} (truth {:+.3}) deg curvature {:+.4} (truth {:+.4}) width {:.4} px {}/{}",
+            est.status,
+            est.lateral_offset,
+            truth.lateral_offset,
+            est.heading_error.to_degrees(),
+            truth.heading_error.to_degrees(),
+            est.curvature,
+            truth.curvature,
+            est.lane_width,
+            est.left_pixels,
+            est.right_pixels
+        );
+    }
+    let status_ok =
+        est.status == LaneStatus::Ok || (one_side_ok && est.status == LaneStatus::OneSide);
+    if !status_ok {
         return (
             f64::NAN,
             f64::NAN,
-            Some(format!("{ctx}: status {:?}", est.status)),
+            Some(format!(
+                "{ctx}: status {:?} (lines in view over {vl:.2} m / {vr:.2} m)",
+                est.status
+            )),
         );
     }
     let off_err = (est.lateral_offset - truth.lateral_offset).abs() / lw;
@@ -190,6 +220,59 @@ fn check(
         fail = Some(format!("{ctx}: lane width {}", est.lane_width));
     }
     (off_err, head_err, fail)
+}
+
+/// When status `OneSide` is acceptable instead of `Ok`.
+#[derive(Clone, Copy, PartialEq)]
+enum OneSide {
+    /// Only when a line is inside the image over less than
+    /// [`MIN_VISIBLE_M`] of the search region ([`visible_extent`]).
+    IfOutOfView,
+    /// Always (the hairpins, see the measured accuracy below).
+    Allowed,
+}
+
+/// Shortest stretch (m along x) of a line inside the camera image, within the
+/// search region at standstill, for the line to count as seen (see [`visible_extent`]).
+const MIN_VISIBLE_M: f64 = 0.3;
+
+/// How far (m along x) the left and right line are inside the camera image
+/// (8 px from its border, the ground-truth projection of the rendered
+/// polylines through the synthetic camera) within the standstill search
+/// region `x_near..far edge` of the bird's-eye grid.
+fn visible_extent(scale: &Scale, road: &Road, pose: [f64; 3]) -> (f64, f64) {
+    let BirdsEye::Mount { grid, .. } = scale.pipe.geometry.birds_eye else {
+        return (f64::INFINITY, f64::INFINITY);
+    };
+    let x_far = scale.pipe.roi.far_edge(0.0).unwrap().min(grid.x_far);
+    let cam = &scale.synth.camera;
+    let (w, h) = (cam.intrinsics.width as f64, cam.intrinsics.height as f64);
+    let (sn, cs) = pose[2].sin_cos();
+    let extent = |line: &[[f64; 2]]| {
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        for seg in line.windows(2) {
+            for k in 0..20 {
+                let t = k as f64 / 20.0;
+                let p = [
+                    seg[0][0] + t * (seg[1][0] - seg[0][0]) - pose[0],
+                    seg[0][1] + t * (seg[1][1] - seg[0][1]) - pose[1],
+                ];
+                let (x, y) = (cs * p[0] + sn * p[1], -sn * p[0] + cs * p[1]);
+                if !(grid.x_near..=x_far).contains(&x) {
+                    continue;
+                }
+                let Some(px) = scale.synth.mount.ground_to_pixel(cam, x, y) else {
+                    continue;
+                };
+                if px[0] >= 8.0 && px[0] <= w - 9.0 && px[1] >= 8.0 && px[1] <= h - 9.0 {
+                    lo = lo.min(x);
+                    hi = hi.max(x);
+                }
+            }
+        }
+        (hi - lo).max(0.0)
+    };
+    (extent(road.left_line()), extent(road.right_line()))
 }
 
 /// Offset/heading cases across the lane: (fraction of the lane width left of the centre, heading error in degrees).
@@ -221,12 +304,31 @@ const SPEC_NOISY: Tol = Tol {
 
 /// Runs every radius and pose against `tol`. Prints the worst errors and every failure.
 fn sweep(scale: &Scale, radii: &[Option<f64>], cond: Cond, tol: Tol) -> Vec<String> {
+    sweep_with(scale, radii, cond, tol, OneSide::IfOutOfView)
+}
+
+/// [`sweep`] with an explicit [`OneSide`] policy.
+fn sweep_with(
+    scale: &Scale,
+    radii: &[Option<f64>],
+    cond: Cond,
+    tol: Tol,
+    policy: OneSide,
+) -> Vec<String> {
     let lw = scale.style.lane_width;
     let mut worst = (0.0f64, 0.0f64);
     let mut fails = Vec::new();
     for &r in radii {
         for (e_frac, psi_deg) in POSES {
-            let (o, h, f) = check(scale, r, e_frac * lw, f64::to_radians(psi_deg), cond, tol);
+            let (o, h, f) = check(
+                scale,
+                r,
+                e_frac * lw,
+                f64::to_radians(psi_deg),
+                cond,
+                tol,
+                policy,
+            );
             if o.is_finite() {
                 worst = (worst.0.max(o), worst.1.max(h));
             }
@@ -246,114 +348,32 @@ fn sweep(scale: &Scale, radii: &[Option<f64>], cond: Cond, tol: Tol) -> Vec<Stri
 }
 
 // Measured accuracy (debug build, one frame at standstill, so the search
-// region is 0.8..1.6 m ahead at 1:10 and 7..15 m full size; values are the
-// worst over the five poses of `POSES`):
-// - full size, clean, straight and R = ±500, ±150, ±60 m: offset 1.9 % of
-//   the lane width, heading 0.90° (spec 0.5° missed at R = ±60 m only);
-// - full size, noise + shadows, straight and R = −150 m: 2.4 %, 0.81° (spec met);
-// - 1:10, clean, straight and R = ±50 m: heading 0.71° (spec 0.5° missed);
-// - 1:10, clean, R = ±10 m: heading up to 2.0°; R = ±4 m: up to 2.5° with one
-//   wrong detection (16°) and one wrong curvature sign; R = ±2 m: mostly
-//   OneSide (the inner line leaves the fitted y(x) model);
-// - 1:10, noise + shadows: straight 1.7°, R = 10 m 2.3°, R = −4 m up to 18°.
-// The tests below assert the spec where it is met and the measured bounds
-// (slightly rounded up) elsewhere; `*_spec` tests marked `#[ignore]` assert
-// the targets on the cases that miss them (run with `--ignored`).
+// region is 0.4..2.0 m ahead at 1:10, 7..15 m full size and 2.6..5 m with
+// the monosim camera; values are the worst over the five poses of `POSES`;
+// scalars from the concentric arc model, `LaneModel::Arc`):
+// - full size, clean, straight and R = +-500, +-150, +-60 m: offset 1.3 % of
+//   the lane width, heading 0.45 deg (7 m of extrapolation to the rear axle);
+// - full size, noise + shadows, straight and R = -150 m: 1.5 %, 0.49 deg;
+// - 1:10, clean, straight and R = +-50, +-10, +-4 m: 0.5 %, 0.33 deg;
+// - 1:10, clean, R = +-2 m: 0.34 %, 0.34 deg (OneSide on 8 of 10 poses, below);
+// - 1:10, noise + shadows, straight, R = 10, -4 m: 0.6 %, 0.43 deg; R = 2 m:
+//   1.1 %, 0.85 deg;
+// - monosim camera and painting, straight: 0.3 %, 0.09 deg; R = +-20 m:
+//   0.5 %, 0.21 deg.
+// Every case meets the spec (2 % and 0.5 deg clean, twice that
+// with noise and shadows), curvature sign right, status Ok except where a
+// line is out of the camera's view.
+// The R = +-2 m hairpins at 1:10: the inner line (radius 1.6 m) runs along
+// the edge of the camera's field of view (horizontal half angle 40 deg); in
+// 6 of the 10 poses it never enters the image and in 2 more it is inside
+// over only 0.3 m and 0.56 m (`visible_extent`), running along the
+// image's side edge, where its bird's-eye runs touch the field-of-view
+// border and are discarded (`LanePipeline::valid_mask`); there the estimate
+// is `OneSide` (from the outer line and the lane width, still within the
+// accuracy spec); `f1tenth_hairpin_2m_both_lines_seen_spec` (ignored)
+// asserts status `Ok` wherever both lines are in view and fails on those two.
 
 #[test]
-fn full_size_clean_within_spec_offset() {
-    let s = full_size();
-    let radii = [
-        None,
-        Some(500.0),
-        Some(-500.0),
-        Some(150.0),
-        Some(-150.0),
-        Some(60.0),
-        Some(-60.0),
-    ];
-    let tol = Tol {
-        offset: 0.02,
-        heading_deg: 1.0,
-    };
-    let f = sweep(&s, &radii, Cond::Clean, tol);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-fn full_size_noise_and_shadows_within_spec() {
-    let s = full_size();
-    let f = sweep(&s, &[None, Some(-150.0)], Cond::NoiseShadows, SPEC_NOISY);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-fn f1tenth_straight_and_gentle_curves_clean() {
-    let s = f1tenth();
-    let tol = Tol {
-        offset: 0.02,
-        heading_deg: 0.8,
-    };
-    let f = sweep(&s, &[None, Some(50.0), Some(-50.0)], Cond::Clean, tol);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-fn f1tenth_10m_curves_clean_measured_bound() {
-    let s = f1tenth();
-    let tol = Tol {
-        offset: 0.04,
-        heading_deg: 2.5,
-    };
-    let f = sweep(&s, &[Some(10.0), Some(-10.0)], Cond::Clean, tol);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-fn f1tenth_straight_noise_and_shadows_measured_bound() {
-    let s = f1tenth();
-    let tol = Tol {
-        offset: 0.04,
-        heading_deg: 2.0,
-    };
-    let f = sweep(&s, &[None], Cond::NoiseShadows, tol);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-#[ignore = "known gap: heading error above 0.5 deg (see the measured accuracy above)"]
-fn f1tenth_all_radii_clean_spec() {
-    let s = f1tenth();
-    let radii = [
-        None,
-        Some(50.0),
-        Some(-50.0),
-        Some(10.0),
-        Some(-10.0),
-        Some(4.0),
-        Some(-4.0),
-        Some(2.0),
-        Some(-2.0),
-    ];
-    let f = sweep(&s, &radii, Cond::Clean, SPEC_CLEAN);
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-#[ignore = "known gap: 1:10 tight curves with noise and shadows (see above)"]
-fn f1tenth_noise_and_shadows_spec() {
-    let s = f1tenth();
-    let f = sweep(
-        &s,
-        &[None, Some(10.0), Some(-4.0), Some(2.0)],
-        Cond::NoiseShadows,
-        SPEC_NOISY,
-    );
-    assert!(f.is_empty(), "{f:#?}");
-}
-
-#[test]
-#[ignore = "known gap: heading 0.9 deg at R = 60 m full size"]
 fn full_size_clean_spec() {
     let s = full_size();
     let radii = [
@@ -366,6 +386,71 @@ fn full_size_clean_spec() {
         Some(-60.0),
     ];
     let f = sweep(&s, &radii, Cond::Clean, SPEC_CLEAN);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn full_size_noise_and_shadows_within_spec() {
+    let s = full_size();
+    let f = sweep(&s, &[None, Some(-150.0)], Cond::NoiseShadows, SPEC_NOISY);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn f1tenth_all_radii_clean_spec() {
+    let s = f1tenth();
+    let radii = [
+        None,
+        Some(50.0),
+        Some(-50.0),
+        Some(10.0),
+        Some(-10.0),
+        Some(4.0),
+        Some(-4.0),
+    ];
+    let f = sweep(&s, &radii, Cond::Clean, SPEC_CLEAN);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn f1tenth_hairpin_2m_clean_spec() {
+    // Offset, heading and curvature sign within spec on every pose; OneSide
+    // accepted (the inner line is out of the camera's view, see above).
+    let s = f1tenth();
+    let f = sweep_with(
+        &s,
+        &[Some(2.0), Some(-2.0)],
+        Cond::Clean,
+        SPEC_CLEAN,
+        OneSide::Allowed,
+    );
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+#[ignore = "known gap: R = +-2 m at 1:10, two poses OneSide although the inner line is in view over 0.3 m / 0.56 m (see above)"]
+fn f1tenth_hairpin_2m_both_lines_seen_spec() {
+    let s = f1tenth();
+    let f = sweep(&s, &[Some(2.0), Some(-2.0)], Cond::Clean, SPEC_CLEAN);
+    assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn f1tenth_noise_and_shadows_spec() {
+    let s = f1tenth();
+    let mut f = sweep(
+        &s,
+        &[None, Some(10.0), Some(-4.0)],
+        Cond::NoiseShadows,
+        SPEC_NOISY,
+    );
+    f.extend(sweep_with(
+        &s,
+        &[Some(2.0)],
+        Cond::NoiseShadows,
+        SPEC_NOISY,
+        OneSide::Allowed,
+    ));
     assert!(f.is_empty(), "{f:#?}");
 }
 
@@ -448,8 +533,8 @@ fn roi_grows_with_speed() {
     pipe.process(&img, 3.0).unwrap();
     let fast = pipe.roi_top_row();
     assert!(fast < slow, "far edge row {fast} should be above {slow}");
-    // Far edge: clamp(1.6 + 0.4 * 3, 1.5, 2.6) = 2.6 m ahead (row 0), and
-    // clamp(1.6, 1.5, 2.6) = 1.6 m at standstill.
+    // Far edge: clamp(2.0 + 0.4 * 3, 1.8, 2.6) = 2.6 m ahead (row 0), and
+    // clamp(2.0, 1.8, 2.6) = 2.0 m at standstill.
     let map = pipe.metric_map();
     assert!(
         (map.row_to_x(fast as f64) - 2.6).abs() <= 0.011,
@@ -457,7 +542,7 @@ fn roi_grows_with_speed() {
         map.row_to_x(fast as f64)
     );
     assert!(
-        (map.row_to_x(slow as f64) - 1.6).abs() <= 0.011,
+        (map.row_to_x(slow as f64) - 2.0).abs() <= 0.011,
         "{}",
         map.row_to_x(slow as f64)
     );
@@ -482,7 +567,6 @@ fn monosim_preset_straight_within_spec() {
 }
 
 #[test]
-#[ignore = "known gap: monosim R = 20 m: heading up to 3.5 deg, two OneSide (the bird's-eye starts 2.6 m ahead)"]
 fn monosim_preset_curves_spec() {
     let f = sweep(
         &monosim(),
@@ -491,4 +575,39 @@ fn monosim_preset_curves_spec() {
         SPEC_CLEAN,
     );
     assert!(f.is_empty(), "{f:#?}");
+}
+
+#[test]
+fn sample_center_follows_a_hairpin_beyond_the_view() {
+    // The MPC reference: sample the centre line from the rear axle for 31
+    // steps of 0.1 m (beyond the 2 m view and past the bend's extreme in x
+    // at 2 m, where sampling goes on along the arc: about 3.4 m of path);
+    // every sample must lie on the true centre circle (R = 2 m, centre at
+    // world (0, 2)) within 2 cm (2.5 % of the lane width; the estimate's
+    // 0.7 % curvature error gives 1.1 cm 3.3 m along the bend) with the
+    // true heading.
+    let s = f1tenth();
+    let r = 2.0;
+    let road = curved_road(r, -1.6, 5.0, &s.style).unwrap();
+    let pose = [0.0, 0.16, 3f64.to_radians()];
+    let (est, _) = run(&s, &road, pose, Cond::Clean, 1);
+    assert!(est.center_arc.is_some(), "{est:?}");
+    let mut pts = [[0.0; 4]; 31];
+    assert_eq!(est.sample_center(0.0, 0.1, &mut pts), 31);
+    let (sn, cs) = pose[2].sin_cos();
+    for p in &pts {
+        // Vehicle to world.
+        let (wx, wy) = (
+            pose[0] + cs * p[0] - sn * p[1],
+            pose[1] + sn * p[0] + cs * p[1],
+        );
+        let dist = (wx.hypot(wy - r) - r).abs();
+        assert!(dist < 0.02, "{p:?}: {dist} m off the centre line");
+        // Direction of the circle there (counter-clockwise tangent), in the vehicle frame.
+        let tangent = wx.atan2(r - wy) - pose[2];
+        let dh = (p[2] - tangent + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        assert!(dh.abs() < 1f64.to_radians(), "{p:?}: heading off by {dh}");
+        assert!((p[3] - 0.5).abs() < 0.02);
+    }
 }
