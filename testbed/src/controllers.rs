@@ -221,7 +221,6 @@ pub fn build_with(
                 lookahead_gain: k1 * d.lookahead_gain,
                 lookahead_min: k2 * d.lookahead_min * scale,
                 lookahead_max: d.lookahead_max * scale,
-                ..d
             })?)
         }
         ControllerKind::Lqr => {

@@ -74,6 +74,47 @@ enum Command {
     /// sweep.csv (one row per run). A progress bar is drawn on stderr when it
     /// is a terminal and --json is not given.
     Sweep(SweepArgs),
+    /// Tune controllers by the procedure they all share (testbed::tune).
+    ///
+    /// For each controller: the full grid of its two knob factors (default
+    /// 7 × 7 from 1/4 to 4) on the tuning scenarios (straight and curve, 1:10,
+    /// ground truth), objective RMSE(e_y)/lane_width + RMS(steering
+    /// rate)/steer_rate_max. Prints the best factors, their objective and the
+    /// objective at the factors in use (ControllerKind::tuned_knobs).
+    Tune(TuneArgs),
+}
+
+#[derive(Debug, Clone, Args)]
+struct TuneArgs {
+    /// Controllers, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "C,..",
+        default_value = "mpc,pid,stanley,pure-pursuit,lqr"
+    )]
+    controllers: Vec<ControllerKind>,
+
+    /// Tuning scenarios (built-in names or files), comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "S,..",
+        default_value = "straight,curve"
+    )]
+    scenarios: Vec<String>,
+
+    /// Knob factors of the grid, comma-separated (> 0).
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "F,..",
+        default_value = "0.25,0.4,0.63,1,1.6,2.5,4"
+    )]
+    factors: Vec<f64>,
+
+    #[command(flatten)]
+    sim: SimArgs,
 }
 
 /// Which perception the controller uses.
@@ -344,7 +385,46 @@ fn real_main(cli: Cli) -> Result<(), TestbedError> {
             run_compare(&a.scenario, &a.controllers, &a.common, cli.json, false)
         }
         Some(Command::Sweep(a)) => sweep(&a, cli.json),
+        Some(Command::Tune(a)) => tune(&a, cli.json),
     }
+}
+
+fn tune(a: &TuneArgs, json: bool) -> Result<(), TestbedError> {
+    let scenarios = a
+        .scenarios
+        .iter()
+        .map(|s| Scenario::resolve(s, a.sim.scale.into()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let cfg = sim_config(&a.sim, PerceptionConfig::truth(), None)?;
+    let mut results = Vec::new();
+    let mut text = String::from(
+        "| controller | knobs | best factors | J best | factors in use | J in use |\n|---|---|---|---|---|---|\n",
+    );
+    for &kind in &a.controllers {
+        let r = testbed::tune::tune(kind, &scenarios, &a.factors, &cfg)?;
+        let used = kind.tuned_knobs();
+        let j_used = r
+            .candidates
+            .iter()
+            .find(|c| c.knobs == used)
+            .map_or(f64::NAN, |c| c.objective);
+        text.push_str(&format!(
+            "| {} | {} | {:?} | {:.4} | {:?} | {:.4} |\n",
+            kind,
+            kind.knob_names().join(", "),
+            r.best.knobs,
+            r.best.objective,
+            used,
+            j_used
+        ));
+        results.push(r);
+    }
+    if json {
+        out(&report::to_json(&results)?);
+    } else {
+        out(&text);
+    }
+    Ok(())
 }
 
 fn seed(a: &SeedArgs, json: bool) -> Result<(), TestbedError> {

@@ -187,6 +187,8 @@ impl CameraConfig {
 
 /// Which perception the closed loop uses.
 #[derive(Debug, Clone, PartialEq)]
+// A config value built once per run: the size difference does not matter.
+#[allow(clippy::large_enum_variant)]
 pub enum PerceptionConfig {
     /// Ground truth (optionally noisy and late).
     Truth(TruthConfig),

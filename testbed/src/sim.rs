@@ -389,10 +389,7 @@ pub fn run_with(
 
         // Controller.
         let t0 = Instant::now();
-        let step = match path_for_ctrl {
-            Some(p) => Some(ctrl.step(&state, p, dt)),
-            None => None,
-        };
+        let step = path_for_ctrl.map(|p| ctrl.step(&state, p, dt));
         let step_us = t0.elapsed().as_secs_f64() * 1e6;
         let (e_perc, status) = match step {
             Some(Ok(c)) => {

@@ -251,13 +251,18 @@ fn help_on_every_level() {
         "run",
         "compare",
         "sweep",
+        "tune",
         "--out",
         "--json",
         "--duration",
     ] {
         assert!(top.contains(w), "top-level help lacks {w}:\n{top}");
     }
-    let cases: [(&[&str], &[&str]); 5] = [
+    let cases: [(&[&str], &[&str]); 6] = [
+        (
+            &["tune", "--help"],
+            &["--controllers", "--scenarios", "--factors", "--json"],
+        ),
         (&["list", "--help"], &["--json"]),
         (
             &["run", "--help"],
@@ -452,4 +457,28 @@ fn seed_experiment_json_has_summaries_and_comparisons() {
         .collect();
     files.sort();
     assert_eq!(files, ["comparison.json", "report.md", "summary.json"]);
+}
+
+#[test]
+fn tune_evaluates_the_grid_and_reports_the_best() {
+    // Two factors → a 2 × 2 grid for PID on short straight and curve runs.
+    let v = json(&[
+        "--json",
+        "tune",
+        "--controllers",
+        "pid",
+        "--factors",
+        "0.5,1",
+        "--duration",
+        "3",
+    ]);
+    let r = &v.as_array().unwrap()[0];
+    assert_eq!(r["controller"], "pid");
+    let cands = r["candidates"].as_array().unwrap();
+    assert_eq!(cands.len(), 4);
+    let best = r["best"]["objective"].as_f64().unwrap();
+    for c in cands {
+        let j = c["objective"].as_f64().unwrap();
+        assert!(j.is_finite() && j > 0.0 && j >= best, "{c}");
+    }
 }
