@@ -7,6 +7,11 @@ use std::error::Error;
 use mpc_core::mpc::{Discretization, Formulation, LateralMpc, MpcConfig, PredictionModel};
 use mpc_core::{Controller, VehicleState};
 use nalgebra::SVector;
+use testbed::controllers::ControllerKind;
+use testbed::metrics::summarize;
+use testbed::perception::PerceptionConfig;
+use testbed::scenario::{Scale, Scenario};
+use testbed::sim::{run, SimConfig};
 use vehicle_models::discretize::zoh;
 use vehicle_models::integrate::rk4_step;
 use vehicle_models::models::{st, LateralErrorModel, SingleTrack};
@@ -51,6 +56,16 @@ fn main() -> Result<(), Box<dyn Error>> {
     let cmd = mpc.step(&state, &path, 1.0 / 30.0)?; // cmd.steer (rad), cmd.speed, cmd.accel
     let d = mpc.diagnostics(); // status, iterations, predicted e_y ...
 
+    // --- testbed ---
+    let scenario = Scenario::builtin("lane-change", Scale::Tenth)?; // or Scenario::load(path)
+    let cfg = SimConfig {
+        perception: PerceptionConfig::truth(), // or ::camera() (the default)
+        duration_s: Some(5.0),                 // default: the scenario's
+        ..SimConfig::default()
+    };
+    let result = run(&scenario, ControllerKind::Mpc, &cfg)?; // time series in result.series
+    let m = summarize(&result); // the JSON summary's numbers
+
     println!("ST state after one step: {:?}", x.as_slice());
     println!(
         "A_d[0][1] = {:.6}, B_d[1][0] = {:.6}",
@@ -64,6 +79,10 @@ fn main() -> Result<(), Box<dyn Error>> {
     println!(
         "MPC: steer = {:.4} rad, speed = {:?}, status = {:?}, {} iterations",
         cmd.steer, cmd.speed, d.status, d.iterations
+    );
+    println!(
+        "testbed: {} on {}: lateral RMSE {:.4} m, RMS yaw rate {:.4} rad/s",
+        m.name, result.scenario, m.rmse_lateral_m, m.rms_yaw_rate_radps
     );
     Ok(())
 }
