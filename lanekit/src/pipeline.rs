@@ -188,6 +188,53 @@ impl PipelineConfig {
         }
     }
 
+    /// The lane detector for [`SynthConfig::full_size_default`] frames of a
+    /// 3.6 m lane with 0.15 m lines: [`PipelineConfig::synthetic_f1tenth`]
+    /// with a bird's-eye grid 7–27 m ahead and ±5 m wide at 20 px/m (the
+    /// camera, 1.3 m high and pitched 8°, sees the ground from 3.5 m and both
+    /// lines of the lane from about 4.2 m ahead of the rear axle), windows for a 72 px (3.6 m) lane, the ROI far
+    /// edge `clamp(15 + 1.0 v, 15, 27)` m, and lane widths 2.5–5 m.
+    pub fn synthetic_full_size() -> Self {
+        let synth = SynthConfig::full_size_default();
+        let mut p = Self::synthetic_f1tenth();
+        p.geometry.birds_eye = BirdsEye::Mount {
+            camera: synth.camera,
+            mount: synth.mount,
+            grid: BirdsEyeGrid {
+                x_near: 7.0,
+                x_far: 27.0,
+                y_left: 5.0,
+                y_right: -5.0,
+                px_per_m: 20.0,
+            },
+        };
+        p.windows = WindowConfig {
+            margin_px: 12,
+            min_pixels: 15,
+            lane_width_px_prior: 72.0,
+            min_separation_px: 36,
+            ..p.windows
+        };
+        p.roi = RoiConfig {
+            d0: 15.0,
+            t_preview: 1.0,
+            d_min: 15.0,
+            d_max: 27.0,
+        };
+        p.tracker = TrackerConfig {
+            search_margin_px: 10,
+            min_line_pixels: 40,
+            full_confidence_pixels: 600,
+            lane_width_nominal: 3.6,
+            lane_width_min: 2.5,
+            lane_width_max: 5.0,
+            max_width_variation: 0.8,
+            max_curvature: 0.2,
+            ..p.tracker
+        };
+        p
+    }
+
     /// The original authors' simulator camera (monosim,
     /// [`crate::synth::SynthConfig::monosim`]): 640x480, fx = fy = 400,
     /// cx = 320, cy = 240, no distortion, mounted 0.83 m high, 2.0 m ahead of

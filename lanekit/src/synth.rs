@@ -408,6 +408,24 @@ impl SynthConfig {
         }
     }
 
+    /// A full-size car's camera: 640 × 480 pinhole (fx = fy = 500, cx = 320,
+    /// cy = 240, no distortion), 1.3 m above the ground, 1.5 m ahead of the
+    /// rear axle, pitched 8° down; otherwise as [`SynthConfig::f1tenth_default`].
+    pub fn full_size_default() -> Self {
+        Self {
+            camera: pinhole_model(640, 480, 500.0),
+            mount: CameraMount {
+                x: 1.5,
+                y: 0.0,
+                height: 1.3,
+                roll: 0.0,
+                pitch: 8f64.to_radians(),
+                yaw: 0.0,
+            },
+            ..Self::f1tenth_default()
+        }
+    }
+
     /// The original authors' simulated camera (monosim): 640 × 480,
     /// fx = fy = 400, cx = 320, cy = 240, no distortion, mounted 0.83 m above
     /// the ground, 2.0 m ahead of the rear axle, pitched 30° down (horizon at

@@ -5,9 +5,8 @@
 #![allow(clippy::unwrap_used)]
 
 use image::RgbImage;
-use lanekit::geometry::{BirdsEyeGrid, CameraMount};
 use lanekit::pipeline::{LanePipeline, PipelineConfig};
-use lanekit::search::{LaneStatus, RoiConfig, TrackerConfig, WindowConfig};
+use lanekit::search::LaneStatus;
 use lanekit::synth::{
     curved_road, straight_road, Ground, Road, RoadStyle, Shadow, SynthCamera, SynthConfig,
 };
@@ -39,56 +38,8 @@ fn f1tenth() -> Scale {
 /// A full-size car: 640x480 pinhole (fx = fy = 500), camera 1.3 m high,
 /// 1.5 m ahead of the rear axle, pitched 8° down; 3.6 m lane, 0.15 m lines.
 fn full_size() -> Scale {
-    let mut synth = SynthConfig::f1tenth_default();
-    let mut cam = synth.camera;
-    cam.intrinsics.fx = 500.0;
-    cam.intrinsics.fy = 500.0;
-    synth.camera = cam;
-    synth.mount = CameraMount {
-        x: 1.5,
-        y: 0.0,
-        height: 1.3,
-        roll: 0.0,
-        pitch: 8f64.to_radians(),
-        yaw: 0.0,
-    };
-    let mut pipe = PipelineConfig::synthetic_f1tenth();
-    let grid = BirdsEyeGrid {
-        x_near: 7.0,
-        x_far: 27.0,
-        y_left: 5.0,
-        y_right: -5.0,
-        px_per_m: 20.0,
-    };
-    pipe.geometry.birds_eye = BirdsEye::Mount {
-        camera: cam,
-        mount: synth.mount,
-        grid,
-    };
-    pipe.windows = WindowConfig {
-        margin_px: 12,
-        min_pixels: 15,
-        lane_width_px_prior: 72.0,
-        min_separation_px: 36,
-        ..pipe.windows
-    };
-    pipe.roi = RoiConfig {
-        d0: 15.0,
-        t_preview: 1.0,
-        d_min: 15.0,
-        d_max: 27.0,
-    };
-    pipe.tracker = TrackerConfig {
-        search_margin_px: 10,
-        min_line_pixels: 40,
-        full_confidence_pixels: 600,
-        lane_width_nominal: 3.6,
-        lane_width_min: 2.5,
-        lane_width_max: 5.0,
-        max_width_variation: 0.8,
-        max_curvature: 0.2,
-        ..pipe.tracker
-    };
+    let synth = SynthConfig::full_size_default();
+    let pipe = PipelineConfig::synthetic_full_size();
     let style = RoadStyle {
         lane_width: 3.6,
         marking_width: 0.15,

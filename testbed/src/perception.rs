@@ -18,11 +18,8 @@
 //!   Between frames, for dropped frames and while the lane is `Lost`, the
 //!   last path is kept.
 
-use lanekit::geometry::{BirdsEyeGrid, CameraMount};
 use lanekit::pipeline::PipelineConfig;
-use lanekit::search::{RoiConfig, TrackerConfig, WindowConfig};
 use lanekit::synth::SynthConfig;
-use lanekit::warp::BirdsEye;
 
 use crate::scenario::Scale;
 use crate::TestbedError;
@@ -91,73 +88,11 @@ fn preset(scale: Scale, lane_width: f64) -> u8 {
     }
 }
 
-/// A full-size car's camera: 640 × 480 pinhole (fx = fy = 500, no
-/// distortion), 1.3 m above the ground, 1.5 m ahead of the rear axle, pitched
-/// 8° down.
-pub fn full_size_synth() -> SynthConfig {
-    let mut s = SynthConfig::f1tenth_default();
-    s.camera.intrinsics.fx = 500.0;
-    s.camera.intrinsics.fy = 500.0;
-    s.mount = CameraMount {
-        x: 1.5,
-        y: 0.0,
-        height: 1.3,
-        roll: 0.0,
-        pitch: 8f64.to_radians(),
-        yaw: 0.0,
-    };
-    s
-}
-
-/// The lane detector for [`full_size_synth`] on a 3.6 m lane: bird's-eye grid
-/// 7–27 m ahead, ±5 m, 20 px/m; windows for a 72 px (3.6 m) lane; ROI far
-/// edge `clamp(15 + 1.0 v, 15, 27)` m; lane width 2.5–5 m.
-pub fn full_size_pipeline() -> PipelineConfig {
-    let synth = full_size_synth();
-    let mut p = PipelineConfig::synthetic_f1tenth();
-    p.geometry.birds_eye = BirdsEye::Mount {
-        camera: synth.camera,
-        mount: synth.mount,
-        grid: BirdsEyeGrid {
-            x_near: 7.0,
-            x_far: 27.0,
-            y_left: 5.0,
-            y_right: -5.0,
-            px_per_m: 20.0,
-        },
-    };
-    p.windows = WindowConfig {
-        margin_px: 12,
-        min_pixels: 15,
-        lane_width_px_prior: 72.0,
-        min_separation_px: 36,
-        ..p.windows
-    };
-    p.roi = RoiConfig {
-        d0: 15.0,
-        t_preview: 1.0,
-        d_min: 15.0,
-        d_max: 27.0,
-    };
-    p.tracker = TrackerConfig {
-        search_margin_px: 10,
-        min_line_pixels: 40,
-        full_confidence_pixels: 600,
-        lane_width_nominal: 3.6,
-        lane_width_min: 2.5,
-        lane_width_max: 5.0,
-        max_width_variation: 0.8,
-        max_curvature: 0.2,
-        ..p.tracker
-    };
-    p
-}
-
 impl CameraConfig {
     /// The camera (or `synth` when set) with this config's sensor noise. The
     /// presets: 1:10 → `SynthConfig::f1tenth_default`; full size on a lane
     /// narrower than 1.5 m (the monosim track) → `SynthConfig::monosim`, the
-    /// original authors' camera; other full-size roads → [`full_size_synth`].
+    /// original authors' camera; other full-size roads → `SynthConfig::full_size_default`.
     pub fn synth_for(&self, scale: Scale, lane_width: f64) -> SynthConfig {
         let mut s = self
             .synth
@@ -165,7 +100,7 @@ impl CameraConfig {
             .unwrap_or_else(|| match preset(scale, lane_width) {
                 0 => SynthConfig::f1tenth_default(),
                 1 => SynthConfig::monosim(),
-                _ => full_size_synth(),
+                _ => SynthConfig::full_size_default(),
             });
         s.sensor_noise_std = self.sensor_noise_std;
         s
@@ -173,14 +108,14 @@ impl CameraConfig {
 
     /// The lane detector (or `pipeline` when set) matching
     /// [`CameraConfig::synth_for`]'s preset: `PipelineConfig::synthetic_f1tenth`,
-    /// `PipelineConfig::monosim` or [`full_size_pipeline`].
+    /// `PipelineConfig::monosim` or `PipelineConfig::synthetic_full_size`.
     pub fn pipeline_for(&self, scale: Scale, lane_width: f64) -> PipelineConfig {
         self.pipeline
             .clone()
             .unwrap_or_else(|| match preset(scale, lane_width) {
                 0 => PipelineConfig::synthetic_f1tenth(),
                 1 => PipelineConfig::monosim(),
-                _ => full_size_pipeline(),
+                _ => PipelineConfig::synthetic_full_size(),
             })
     }
 }
