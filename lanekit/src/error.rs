@@ -20,4 +20,8 @@ pub enum LaneError {
     /// Reading or parsing a file (camera_info YAML, images).
     #[error("i/o or parse error: {0}")]
     Io(String),
+    /// Camera calibration failed: no board found, too few views, wrong
+    /// pattern size, or a degenerate set of views (the message says which).
+    #[error("calibration: {0}")]
+    Calibration(String),
 }

@@ -22,9 +22,11 @@
 //! - [`filter`]: Gaussian blur, binary threshold, morphology;
 //! - [`search`]: histogram, sliding windows, polynomial fit, tracking, speed-adaptive ROI;
 //! - [`pipeline`]: the configured per-frame chain and the [`search::LaneEstimate`] output;
-//! - [`synth`]: a synthetic camera rendering flat roads (the ground truth of the tests).
+//! - [`synth`]: a synthetic camera rendering flat roads (the ground truth of the tests);
+//! - [`calib`]: chessboard detection, intrinsic and extrinsic (mounting) calibration.
 
 pub mod arc;
+pub mod calib;
 pub mod camera;
 pub mod color;
 mod error;
