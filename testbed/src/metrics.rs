@@ -170,10 +170,44 @@ pub fn count_excursions(x: &[f64], threshold: f64) -> usize {
     n
 }
 
-/// Lane departures of a run: [`count_excursions`] of the true lateral
-/// error `e_y` (m) above [`Run::departure_threshold_m`].
+/// Lane departures of a run: the excursions (rising edges, as in
+/// [`count_excursions`]) of the true lateral error `|e_y|` (m) above the
+/// departure threshold: [`Run::departure_threshold_m`], or, where the run
+/// has a [`Run::departure_profile`], the profile's threshold at the row's
+/// arc length `s` (linear interpolation, constant beyond the ends).
 pub fn lane_departures(run: &Run) -> usize {
-    count_excursions(&run.series.e_y, run.departure_threshold_m)
+    let prof = &run.departure_profile;
+    if prof.is_empty() {
+        return count_excursions(&run.series.e_y, run.departure_threshold_m);
+    }
+    let mut outside = false;
+    let mut n = 0;
+    for (e, s) in run.series.e_y.iter().zip(&run.series.s) {
+        let now = e.is_finite() && e.abs() > interp(prof, *s);
+        if now && !outside {
+            n += 1;
+        }
+        outside = now;
+    }
+    n
+}
+
+/// Piecewise-linear `(x, y)` table at `x`, constant beyond the ends (NaN when empty).
+fn interp(t: &[(f64, f64)], x: f64) -> f64 {
+    let Some(first) = t.first() else {
+        return f64::NAN;
+    };
+    if x <= first.0 {
+        return first.1;
+    }
+    for w in t.windows(2) {
+        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
+        if x <= x1 {
+            let f = if x1 > x0 { (x - x0) / (x1 - x0) } else { 1.0 };
+            return y0 + f * (y1 - y0);
+        }
+    }
+    t.last().map_or(f64::NAN, |p| p.1)
 }
 
 /// Serde helpers for `f64` fields that may be non-finite: written as `null`

@@ -136,6 +136,13 @@ pub struct Run {
     /// car_width) / 2` (the body touches a line's centre) when the car is
     /// narrower than the lane, else `lane_width / 2` (the CoG crosses a line).
     pub departure_threshold_m: f64,
+    /// Where the lane's width varies along the road (the ISO 3888-1 gates,
+    /// `Scenario::lane_width_profile`): `(s m, threshold m)` pairs, the
+    /// departure threshold as above for the width there, interpolated
+    /// linearly in `s` and constant beyond the ends; empty = the constant
+    /// [`Run::departure_threshold_m`] everywhere.
+    #[serde(default)]
+    pub departure_profile: Vec<(f64, f64)>,
     /// Length of the true centre line, m.
     pub path_length_m: f64,
     /// `true` when the run reached the end of the road (open paths) or the

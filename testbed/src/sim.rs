@@ -458,6 +458,13 @@ pub fn run_with(
         }
     }
     let w = params.width;
+    let threshold = |lane: f64| {
+        if w < lane {
+            (lane - w) / 2.0
+        } else {
+            lane / 2.0
+        }
+    };
     Ok(Run {
         scenario: scenario.name.clone(),
         controller: ctrl.name().to_string(),
@@ -466,7 +473,14 @@ pub fn run_with(
         seed: cfg.seed,
         lane_width_m: lw,
         car_width_m: w,
-        departure_threshold_m: if w < lw { (lw - w) / 2.0 } else { lw / 2.0 },
+        departure_threshold_m: threshold(lw),
+        departure_profile: scenario
+            .lane_width_profile
+            .as_deref()
+            .unwrap_or(&[])
+            .iter()
+            .map(|&(s, width)| (s, threshold(width)))
+            .collect(),
         path_length_m: path.length(),
         completed,
         abort_reason,

@@ -39,6 +39,7 @@ fn run_with(t: &[f64], e_y: &[f64], yaw_rate: &[f64], steer_cmd: &[f64]) -> Run 
         lane_width_m: 0.8,
         car_width_m: 0.3,
         departure_threshold_m: 0.25,
+        departure_profile: Vec::new(),
         path_length_m: 10.0,
         completed: true,
         abort_reason: None,
@@ -281,4 +282,26 @@ fn pooled_summary_equals_metrics_of_the_concatenated_series() {
     assert_eq!(p.lane_departures, sa.lane_departures + sb.lane_departures);
     assert!(p.step_time_us_p50.is_nan());
     assert!(pool(&[]).is_err());
+}
+
+#[test]
+fn departures_follow_the_gate_profile_along_s() {
+    // |e_y| = 0.1 everywhere: inside the constant 0.25 m threshold, but the
+    // profile narrows to 0.05 m between s = 4 and s = 6 (linear from s = 3 to 4
+    // and 6 to 7), so rows at s = 4, 5, 6 are out: one departure.
+    let t: Vec<f64> = (0..11).map(f64::from).collect();
+    let e = vec![0.1; 11];
+    let z = vec![0.0; 11];
+    let mut r = run_with(&t, &e, &z, &z);
+    r.series.s = t.clone();
+    assert_eq!(lane_departures(&r), 0);
+    r.departure_profile = vec![(3.0, 0.25), (4.0, 0.05), (6.0, 0.05), (7.0, 0.25)];
+    assert_eq!(lane_departures(&r), 1);
+    // s = 3.5 interpolates to 0.15 > 0.1: still inside there.
+    r.series.s = vec![0.0, 3.5, 3.5, 5.0, 8.0, 5.0, 9.0, 9.0, 9.0, 9.0, 9.0];
+    assert_eq!(
+        lane_departures(&r),
+        2,
+        "out at s = 5 twice, back inside between"
+    );
 }
