@@ -4,13 +4,13 @@
 //! `scripts/fixtures/opencv_calibration.py`).
 #![allow(clippy::unwrap_used)]
 
+use lanekit::LaneError;
 use lanekit::calib::extrinsics::{ground_homography_from_board, mount_from_ground_board};
 use lanekit::calib::intrinsics::{
-    board_points, calibrate, CalibrationConfig, CalibrationFlags, ViewPose,
+    CalibrationConfig, CalibrationFlags, ViewPose, board_points, calibrate,
 };
 use lanekit::camera::{CameraIntrinsics, CameraModel, Distortion};
 use lanekit::geometry::CameraMount;
-use lanekit::LaneError;
 
 /// xorshift64* with Box–Muller, deterministic.
 struct Rng(u64);
@@ -264,7 +264,10 @@ fn parallel_boards_do_not_give_a_confident_camera() {
         (1280, 720),
         &CalibrationConfig::default(),
     ) {
-        Err(LaneError::Calibration(m)) => assert!(m.contains("degenerate"), "{m}"),
+        Err(LaneError::Calibration(m)) => {
+            eprintln!("parallel boards: {m}");
+            assert!(m.contains("degenerate"), "{m}")
+        }
         Err(other) => panic!("wrong error {other:?}"),
         Ok(cal) => assert!(!cal.converged, "converged to {:?}", cal.camera),
     }
@@ -291,6 +294,20 @@ fn bad_corners_are_errors() {
         ..cfg
     };
     assert!(matches!(bad.validate(), Err(LaneError::InvalidConfig(_))));
+}
+
+#[test]
+fn iteration_limit_is_a_status_not_a_panic() {
+    let cam = true_camera();
+    let (views, _) = synth_views(&cam, 10, 0.1, 35.0, 21);
+    let cfg = CalibrationConfig {
+        max_iter: 1,
+        ..CalibrationConfig::default()
+    };
+    let cal = calibrate(&views, &board_points(PATTERN, SQUARE), (1280, 720), &cfg).unwrap();
+    assert_eq!(cal.iterations, 1);
+    assert!(!cal.converged);
+    assert!(cal.rms_px.is_finite());
 }
 
 fn ground_board() -> Vec<[f64; 2]> {
@@ -434,7 +451,25 @@ fn matches_opencv_on_udacity_corners() {
         (c.cx, f(0, 2)),
         (c.cy, f(1, 2)),
     ] {
+        // Issue: within 1 %; the same minimum is found, so much tighter holds.
         assert!(rel(a, b) < 0.01, "{a} vs {b}");
+        assert!(rel(a, b) < 1e-5, "{a} vs {b}");
+    }
+    let dcv: Vec<f64> = cv["dist_coeffs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    let d = cal.camera.distortion.to_array();
+    for i in 0..5 {
+        assert!(
+            (d[i] - dcv[i]).abs() < 1e-4,
+            "dist {i}: {} vs {}",
+            d[i],
+            dcv[i]
+        );
     }
     assert!(cal.rms_px <= cv["rms"].as_f64().unwrap() + 0.1);
+    assert!((cal.rms_px - cv["rms"].as_f64().unwrap()).abs() < 1e-6);
 }
