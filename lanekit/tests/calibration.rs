@@ -4,13 +4,13 @@
 //! `scripts/fixtures/opencv_calibration.py`).
 #![allow(clippy::unwrap_used)]
 
-use lanekit::LaneError;
 use lanekit::calib::extrinsics::{ground_homography_from_board, mount_from_ground_board};
 use lanekit::calib::intrinsics::{
-    CalibrationConfig, CalibrationFlags, ViewPose, board_points, calibrate,
+    board_points, calibrate, CalibrationConfig, CalibrationFlags, ViewPose,
 };
 use lanekit::camera::{CameraIntrinsics, CameraModel, Distortion};
 use lanekit::geometry::CameraMount;
+use lanekit::LaneError;
 
 /// xorshift64* with Box–Muller, deterministic.
 struct Rng(u64);
