@@ -13,7 +13,7 @@
 //!    six mount parameters, minimising the pixel reprojection error computed by
 //!    [`CameraMount::ground_to_pixel`] itself.
 
-use nalgebra::{DMatrix, Matrix3};
+use nalgebra::{DMatrix, DVector, Matrix3};
 
 use super::intrinsics::{
     find_homography, levenberg_marquardt, pose_from_homography, rotation_from_vec,
@@ -117,7 +117,8 @@ pub fn mount_from_ground_board(
         }
         true
     };
-    let jac = |p: &[f64], j: &mut DMatrix<f64>| -> bool {
+    let normal = |p: &[f64], r: &[f64], jtj: &mut DMatrix<f64>, g: &mut DVector<f64>| -> bool {
+        let mut j = DMatrix::<f64>::zeros(m, 6);
         let mut rp = vec![0.0; m];
         let mut rm = vec![0.0; m];
         for d in 0..6 {
@@ -134,10 +135,12 @@ pub fn mount_from_ground_board(
                 j[(i, d)] = (rp[i] - rm[i]) / (2.0 * h);
             }
         }
+        *jtj = j.transpose() * &j;
+        *g = j.transpose() * DVector::from_column_slice(r);
         true
     };
     let free = [0, 1, 2, 3, 4, 5];
-    levenberg_marquardt(&mut params, &free, m, 100, 1e-14, &resid, &jac)?;
+    levenberg_marquardt(&mut params, &free, m, 100, 1e-14, &resid, &normal)?;
     let mount = mount_from(&params);
     mount.validate().map_err(|e| {
         LaneError::Calibration(format!("ground board: recovered mount invalid: {e}"))

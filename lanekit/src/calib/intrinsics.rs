@@ -13,9 +13,11 @@
 //!    view (Rodrigues vector, translation), with Marquardt scaling (the damping
 //!    term is `λ·diag(JᵀJ)`), `λ` divided by 10 after an accepted step and
 //!    multiplied by 10 after a rejected one. The Jacobian is analytic in the
-//!    intrinsics and a central difference in each view's pose; the normal
-//!    equations are assembled densely (the problem is small: 9 + 6·views
-//!    unknowns) and solved by Cholesky (LU fallback).
+//!    intrinsics and a central difference in each view's pose. Views share only
+//!    the intrinsics, so `JᵀJ` is block-arrow shaped: it is assembled view by
+//!    view from the small per-view blocks (never forming the full Jacobian), and
+//!    the damped `(9 + 6·views)²` system is solved by dense Cholesky (LU
+//!    fallback), which is cheap at the sizes calibration uses (≤ ~50 views).
 //! 5. views whose RMS exceeds `outlier_rms_factor ×` the median view RMS (and
 //!    0.5 px) are rejected and the rest refitted, until none is rejected.
 //!
@@ -424,9 +426,15 @@ pub(crate) struct LmResult {
     pub converged: bool,
 }
 
-/// Dense Levenberg–Marquardt with Marquardt scaling on `params[free]`.
+/// Normal equations of a least-squares problem at `p` with residuals `r`:
+/// fills `JᵀJ` and `Jᵀr` (columns in `free` order); `false` when undefined.
+pub(crate) type NormalFn<'a> =
+    dyn Fn(&[f64], &[f64], &mut DMatrix<f64>, &mut DVector<f64>) -> bool + 'a;
+
+/// Levenberg–Marquardt with Marquardt scaling on `params[free]`.
 /// `resid(p, r)` fills the residuals (returns `false` when undefined);
-/// `jac(p, J)` fills the Jacobian (columns = `free` order).
+/// `normal` assembles `JᵀJ` and `Jᵀr` (so that callers can exploit block
+/// structure); the damped system is solved by Cholesky (LU fallback).
 pub(crate) fn levenberg_marquardt(
     params: &mut [f64],
     free: &[usize],
@@ -434,7 +442,7 @@ pub(crate) fn levenberg_marquardt(
     max_iter: usize,
     tol: f64,
     resid: &dyn Fn(&[f64], &mut [f64]) -> bool,
-    jac: &dyn Fn(&[f64], &mut DMatrix<f64>) -> bool,
+    normal: &NormalFn<'_>,
 ) -> Result<LmResult, LaneError> {
     let n = free.len();
     let mut r = vec![0.0; m];
@@ -444,7 +452,8 @@ pub(crate) fn levenberg_marquardt(
         ));
     }
     let mut cost: f64 = r.iter().map(|v| v * v).sum();
-    let mut j = DMatrix::<f64>::zeros(m, n);
+    let mut jtj = DMatrix::<f64>::zeros(n, n);
+    let mut g = DVector::<f64>::zeros(n);
     let mut lambda = 1e-3;
     let mut trial = params.to_vec();
     let mut rt = vec![0.0; m];
@@ -452,12 +461,9 @@ pub(crate) fn levenberg_marquardt(
     let mut it = 0;
     while it < max_iter {
         it += 1;
-        if !jac(params, &mut j) {
+        if !normal(params, &r, &mut jtj, &mut g) {
             break;
         }
-        let rv = DVector::from_column_slice(&r);
-        let jtj = j.transpose() * &j;
-        let g = j.transpose() * rv;
         if g.amax() <= 1e-15 * (1.0 + cost) {
             converged = true;
             break;
@@ -578,18 +584,22 @@ fn refine(
             )
         })
     };
-    let jac = |p: &[f64], j: &mut DMatrix<f64>| -> bool {
+    // Jacobian of view k (2·np rows; columns: free intrinsics, then its 6 pose
+    // parameters). Views share only the intrinsics, so JᵀJ is block-arrow
+    // shaped and is assembled view by view from these small blocks.
+    let view_jac = |p: &[f64], k: usize, j: &mut DMatrix<f64>| -> bool {
         j.fill(0.0);
+        let v = views[k];
         let cam = camera_from(p, size);
         let (fx, fy) = (p[0], p[1]);
         let mut rp = vec![0.0; 2 * np];
         let mut rm = vec![0.0; 2 * np];
-        for (k, &v) in views.iter().enumerate() {
+        {
             let pv = &p[NI + 6 * k..NI + 6 * k + 6];
             let pose = pose_from(pv);
             let rot = rotation_from_vec(pose.rotation);
             let t = Vector3::from(pose.translation);
-            let row0 = 2 * np * k;
+            let row0 = 0;
             // Intrinsics, analytic.
             for (i, o) in obj.iter().enumerate() {
                 let q = rot * Vector3::new(o[0], o[1], o[2]) + t;
@@ -637,7 +647,7 @@ fn refine(
                 if !(ok1 && ok2) {
                     return false;
                 }
-                let c = nfi + 6 * k + d;
+                let c = nfi + d;
                 for i in 0..2 * np {
                     j[(row0 + i, c)] = (rp[i] - rm[i]) / (2.0 * h);
                 }
@@ -645,7 +655,37 @@ fn refine(
         }
         true
     };
-    let lm = levenberg_marquardt(&mut params, &free, m, cfg.max_iter, cfg.tol, &resid, &jac)?;
+    let normal = |p: &[f64], r: &[f64], jtj: &mut DMatrix<f64>, g: &mut DVector<f64>| -> bool {
+        jtj.fill(0.0);
+        g.fill(0.0);
+        let nl = nfi + 6;
+        let mut jl = DMatrix::<f64>::zeros(2 * np, nl);
+        let glob = |c: usize, k: usize| if c < nfi { c } else { c + 6 * k };
+        for k in 0..nv {
+            if !view_jac(p, k, &mut jl) {
+                return false;
+            }
+            let rl = DVector::from_column_slice(&r[2 * np * k..2 * np * (k + 1)]);
+            let a = jl.transpose() * &jl;
+            let b = jl.transpose() * rl;
+            for c1 in 0..nl {
+                g[glob(c1, k)] += b[c1];
+                for c2 in 0..nl {
+                    jtj[(glob(c1, k), glob(c2, k))] += a[(c1, c2)];
+                }
+            }
+        }
+        true
+    };
+    let lm = levenberg_marquardt(
+        &mut params,
+        &free,
+        m,
+        cfg.max_iter,
+        cfg.tol,
+        &resid,
+        &normal,
+    )?;
     let mut r = vec![0.0; m];
     if !resid(&params, &mut r) {
         return Err(LaneError::Calibration(
@@ -658,9 +698,9 @@ fn refine(
     // Observability of the intrinsics: relative standard deviation of fx and fy
     // for a 1 px residual; a singular or ill-conditioned system means the views
     // cannot determine the camera.
-    let mut jm = DMatrix::<f64>::zeros(m, free.len());
-    if jac(&params, &mut jm) {
-        let jtj = jm.transpose() * &jm;
+    let mut jtj = DMatrix::<f64>::zeros(free.len(), free.len());
+    let mut g = DVector::<f64>::zeros(free.len());
+    if normal(&params, &r, &mut jtj, &mut g) {
         let cov = jtj.try_inverse();
         let rel = cov
             .map(|c| (c[(0, 0)].abs().sqrt() / params[0]).max(c[(1, 1)].abs().sqrt() / params[1]));
