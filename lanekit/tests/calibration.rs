@@ -473,3 +473,25 @@ fn matches_opencv_on_udacity_corners() {
     assert!(cal.rms_px <= cv["rms"].as_f64().unwrap() + 0.1);
     assert!((cal.rms_px - cv["rms"].as_f64().unwrap()).abs() < 1e-6);
 }
+
+#[test]
+fn weakly_tilted_boards_still_calibrate() {
+    // ±12° tilts with strong barrel distortion: the 5-unknown closed form tends
+    // to fail here; the centred-principal-point fallback plus LM must not.
+    let cam = true_camera();
+    let (views, _) = synth_views(&cam, 8, 0.1, 12.0, 2);
+    let cal = calibrate(
+        &views,
+        &board_points(PATTERN, SQUARE),
+        (1280, 720),
+        &CalibrationConfig::default(),
+    )
+    .unwrap();
+    let k = cal.camera.intrinsics;
+    assert!(cal.converged);
+    assert!(
+        rel(k.fx, 1150.0) < 0.005 && rel(k.fy, 1145.0) < 0.005,
+        "{k:?}"
+    );
+    assert!(rel(k.cx, 665.0) < 0.01 && rel(k.cy, 388.0) < 0.01, "{k:?}");
+}

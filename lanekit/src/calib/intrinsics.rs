@@ -5,7 +5,9 @@
 //!    normalised DLT (Hartley normalisation of both point sets, SVD);
 //! 2. Zhang's closed form with zero skew: the constraints `v₁₂ᵀ b = 0`,
 //!    `(v₁₁ − v₂₂)ᵀ b = 0` on `B = K⁻ᵀ K⁻¹` (5 unknowns), solved by SVD on
-//!    homographies pre-conditioned by the image size, then `K` from `B`;
+//!    homographies pre-conditioned by the image size, then `K` from `B`; when
+//!    that gives no real `K` (or a principal point outside the image), OpenCV's
+//!    fallback: principal point at the image centre and only `fx`, `fy`;
 //! 3. per view `R = [r₁ r₂ r₁×r₂]`, `t` from `K⁻¹ H`, `R` orthonormalised by SVD;
 //!    distortion starts at zero;
 //! 4. Levenberg–Marquardt over the free intrinsics `fx, fy, cx, cy, k1, k2, p1,
@@ -308,6 +310,7 @@ fn zhang_intrinsics(hs: &[Matrix3<f64>], size: (u32, u32)) -> Result<Matrix3<f64
     if b[0] < 0.0 {
         b = -b;
     }
+    let b = b;
     let (b11, b22, b13, b23, b33) = (b[0], b[1], b[2], b[3], b[4]);
     let bad = || {
         LaneError::Calibration(
@@ -316,18 +319,65 @@ fn zhang_intrinsics(hs: &[Matrix3<f64>], size: (u32, u32)) -> Result<Matrix3<f64
                 .into(),
         )
     };
-    if !(b11 > 0.0 && b22 > 0.0) {
-        return Err(bad());
-    }
-    let v0 = -b23 / b22;
-    let u0 = -b13 / b11;
-    let lambda = b33 - (b13 * b13 / b11 + b23 * b23 / b22);
-    let fx2 = lambda / b11;
-    let fy2 = lambda / b22;
-    if !(fx2 > 0.0 && fy2 > 0.0 && fx2.is_finite() && fy2.is_finite()) {
-        return Err(bad());
-    }
-    let kn = Matrix3::new(fx2.sqrt(), 0.0, u0, 0.0, fy2.sqrt(), v0, 0.0, 0.0, 1.0);
+    let full = if b11 > 0.0 && b22 > 0.0 {
+        let v0 = -b23 / b22;
+        let u0 = -b13 / b11;
+        let lambda = b33 - (b13 * b13 / b11 + b23 * b23 / b22);
+        let fx2 = lambda / b11;
+        let fy2 = lambda / b22;
+        // A principal point beyond the image is not a plausible closed form.
+        (fx2 > 0.0
+            && fy2 > 0.0
+            && fx2.is_finite()
+            && fy2.is_finite()
+            && u0.abs() < 0.5
+            && v0.abs() < 0.5)
+            .then(|| Matrix3::new(fx2.sqrt(), 0.0, u0, 0.0, fy2.sqrt(), v0, 0.0, 0.0, 1.0))
+    } else {
+        None
+    };
+    let kn = match full {
+        Some(k) => k,
+        None => {
+            // OpenCV's fallback (initIntrinsicParams2D): principal point at the
+            // image centre, only B11 = 1/fx², B22 = 1/fy² (B33 = 1) from the same
+            // two constraints per view, by linear least squares. Weakly tilted
+            // views with strong distortion often defeat the 5-unknown form but
+            // not this one; Levenberg–Marquardt then frees the principal point.
+            let mut a2 = DMatrix::<f64>::zeros(2 * hs.len(), 2);
+            let mut rhs = DVector::<f64>::zeros(2 * hs.len());
+            for (k, h0) in hs.iter().enumerate() {
+                let mut h = tn * h0;
+                h /= h.norm();
+                let v12 = v(&h, 0, 1);
+                let v11 = v(&h, 0, 0);
+                let v22 = v(&h, 1, 1);
+                a2[(2 * k, 0)] = v12[0];
+                a2[(2 * k, 1)] = v12[1];
+                rhs[2 * k] = -v12[4];
+                a2[(2 * k + 1, 0)] = v11[0] - v22[0];
+                a2[(2 * k + 1, 1)] = v11[1] - v22[1];
+                rhs[2 * k + 1] = -(v11[4] - v22[4]);
+            }
+            let ata = a2.transpose() * &a2;
+            let atb = a2.transpose() * rhs;
+            let x = ata.lu().solve(&atb).ok_or_else(bad)?;
+            if !(x[0] > 0.0 && x[1] > 0.0 && x[0].is_finite() && x[1].is_finite()) {
+                return Err(bad());
+            }
+            Matrix3::new(
+                1.0 / x[0].sqrt(),
+                0.0,
+                0.0,
+                0.0,
+                1.0 / x[1].sqrt(),
+                0.0,
+                0.0,
+                0.0,
+                1.0,
+            )
+        }
+    };
     let tni = tn.try_inverse().ok_or_else(bad)?;
     let k = tni * kn;
     Ok(k / k[(2, 2)])
