@@ -192,6 +192,7 @@ fn flags_hold_terms_at_zero() {
         flags: CalibrationFlags {
             fix_k3: true,
             fix_tangential: true,
+            fix_aspect: false,
         },
         ..CalibrationConfig::default()
     };
@@ -203,6 +204,31 @@ fn flags_hold_terms_at_zero() {
     assert!(d.k1 < -0.1, "k1 {}", d.k1);
     // Without the terms the fit is worse than with them, but still close.
     assert!(rel(cal.camera.intrinsics.fx, 1150.0) < 0.02);
+}
+
+#[test]
+fn fixed_aspect_gives_square_pixels() {
+    // A camera with square pixels: fix_aspect must hold fy = fx and find it.
+    let mut cam = true_camera();
+    cam.intrinsics.fy = cam.intrinsics.fx;
+    let (views, _) = synth_views(&cam, 12, 0.0, 35.0, 8);
+    let cfg = CalibrationConfig {
+        flags: CalibrationFlags {
+            fix_aspect: true,
+            ..CalibrationFlags::default()
+        },
+        ..CalibrationConfig::default()
+    };
+    let cal = calibrate(&views, &board_points(PATTERN, SQUARE), (1280, 720), &cfg).unwrap();
+    let k = cal.camera.intrinsics;
+    assert_eq!(k.fx, k.fy);
+    assert!(rel(k.fx, 1150.0) < 1e-6, "{k:?}");
+    assert!(cal.rms_px < 1e-5);
+    // On the true camera (fy ≠ fx) it cannot fit exactly: the constraint is real.
+    let (views, _) = synth_views(&true_camera(), 12, 0.0, 35.0, 8);
+    let cal = calibrate(&views, &board_points(PATTERN, SQUARE), (1280, 720), &cfg).unwrap();
+    assert_eq!(cal.camera.intrinsics.fx, cal.camera.intrinsics.fy);
+    assert!(cal.rms_px > 0.05, "rms {}", cal.rms_px);
 }
 
 #[test]

@@ -39,6 +39,9 @@ pub struct CalibrationFlags {
     pub fix_k3: bool,
     /// Hold `p1`, `p2` at 0 (OpenCV's `CALIB_ZERO_TANGENT_DIST`).
     pub fix_tangential: bool,
+    /// Hold `fy = fx` (square pixels; OpenCV's `CALIB_FIX_ASPECT_RATIO` with a
+    /// unit ratio). The initial `fx = fy` is the mean of Zhang's two estimates.
+    pub fix_aspect: bool,
 }
 
 /// Settings of [`calibrate`].
@@ -418,11 +421,12 @@ pub(crate) fn pose_from_homography(
 /// Parameters `[fx, fy, cx, cy, k1, k2, p1, p2, k3]`.
 const NI: usize = 9;
 
-fn camera_from(p: &[f64], size: (u32, u32)) -> CameraModel {
+/// Camera of parameters `p`; with `square`, `fy = fx` (`p[1]` is ignored).
+fn camera_from(p: &[f64], size: (u32, u32), square: bool) -> CameraModel {
     CameraModel {
         intrinsics: CameraIntrinsics {
             fx: p[0],
-            fy: p[1],
+            fy: if square { p[0] } else { p[1] },
             cx: p[2],
             cy: p[3],
             skew: 0.0,
@@ -612,7 +616,12 @@ fn refine(
         params.extend_from_slice(&p.rotation);
         params.extend_from_slice(&p.translation);
     }
-    let mut free: Vec<usize> = vec![0, 1, 2, 3, 4, 5];
+    let square = cfg.flags.fix_aspect;
+    let mut free: Vec<usize> = if square {
+        vec![0, 2, 3, 4, 5]
+    } else {
+        vec![0, 1, 2, 3, 4, 5]
+    };
     if !cfg.flags.fix_tangential {
         free.extend([6, 7]);
     }
@@ -622,7 +631,7 @@ fn refine(
     let nfi = free.len();
     free.extend(NI..NI + 6 * nv);
     let resid = |p: &[f64], r: &mut [f64]| -> bool {
-        let cam = camera_from(p, size);
+        let cam = camera_from(p, size, square);
         views.iter().enumerate().all(|(k, &v)| {
             let pose = pose_from(&p[NI + 6 * k..NI + 6 * k + 6]);
             view_residuals(
@@ -640,8 +649,8 @@ fn refine(
     let view_jac = |p: &[f64], k: usize, j: &mut DMatrix<f64>| -> bool {
         j.fill(0.0);
         let v = views[k];
-        let cam = camera_from(p, size);
-        let (fx, fy) = (p[0], p[1]);
+        let cam = camera_from(p, size, square);
+        let (fx, fy) = (p[0], if square { p[0] } else { p[1] });
         let mut rp = vec![0.0; 2 * np];
         let mut rm = vec![0.0; 2 * np];
         {
@@ -671,7 +680,7 @@ fn refine(
                     fx * x * r2 * r2 * r2,
                 ];
                 let dv = [
-                    0.0,
+                    if square { xd[1] } else { 0.0 },
                     xd[1],
                     0.0,
                     1.0,
@@ -752,8 +761,16 @@ fn refine(
     let mut g = DVector::<f64>::zeros(free.len());
     if normal(&params, &r, &mut jtj, &mut g) {
         let cov = jtj.try_inverse();
-        let rel = cov
-            .map(|c| (c[(0, 0)].abs().sqrt() / params[0]).max(c[(1, 1)].abs().sqrt() / params[1]));
+        let rel = cov.map(|c| {
+            let sx = c[(0, 0)].abs().sqrt() / params[0];
+            // Free-parameter order: fx, fy (unless square), cx, ...
+            let sy = if square {
+                sx
+            } else {
+                c[(1, 1)].abs().sqrt() / params[1]
+            };
+            sx.max(sy)
+        });
         match rel {
             Some(s) if s.is_finite() && s < 0.05 => {}
             _ => {
@@ -893,17 +910,13 @@ pub fn calibrate(
                 LaneError::Calibration("degenerate view: no pose from its homography".into())
             })?);
         }
-        let intr = [
-            k[(0, 0)],
-            k[(1, 1)],
-            k[(0, 2)],
-            k[(1, 2)],
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-        ];
+        let (fx0, fy0) = if cfg.flags.fix_aspect {
+            let f = 0.5 * (k[(0, 0)] + k[(1, 1)]);
+            (f, f)
+        } else {
+            (k[(0, 0)], k[(1, 1)])
+        };
+        let intr = [fx0, fy0, k[(0, 2)], k[(1, 2)], 0.0, 0.0, 0.0, 0.0, 0.0];
         let fit = refine(
             image_points,
             object_points,
@@ -926,7 +939,7 @@ pub fn calibrate(
             .collect();
         rounds += 1;
         if new_bad.is_empty() || rounds > nviews {
-            let camera = camera_from(&fit.params, image_size);
+            let camera = camera_from(&fit.params, image_size, cfg.flags.fix_aspect);
             let mut out_poses = vec![None; nviews];
             for (k, &v) in views.iter().enumerate() {
                 out_poses[v] = Some(pose_from(&fit.params[NI + 6 * k..NI + 6 * k + 6]));
