@@ -135,7 +135,7 @@ fn udacity_photos_match_opencv() {
                 assert_eq!(ours.len(), 54);
                 let skip: Vec<bool> = cv.iter().map(|&p| unrefined(p)).collect();
                 // Our labelling matched to OpenCV's (one of the four row-preserving ones).
-                let (best, ours_m) = variants(&ours, pattern.0, pattern.1)
+                let (variant, (best, ours_m)) = variants(&ours, pattern.0, pattern.1)
                     .into_iter()
                     .map(|v| {
                         let e: Vec<f64> = errors(&v, &cv)
@@ -146,12 +146,20 @@ fn udacity_photos_match_opencv() {
                             .collect();
                         (e, v)
                     })
+                    .enumerate()
                     .min_by(|a, b| {
-                        let ma = a.0.iter().cloned().fold(0.0, f64::max);
-                        let mb = b.0.iter().cloned().fold(0.0, f64::max);
+                        let ma = a.1 .0.iter().cloned().fold(0.0, f64::max);
+                        let mb = b.1 .0.iter().cloned().fold(0.0, f64::max);
                         ma.total_cmp(&mb)
                     })
                     .unwrap();
+                // Our documented order is OpenCV's on every one of these
+                // views (not only up to the board's 180° symmetry), so that
+                // calibration pairs them with the same board points.
+                assert!(
+                    variant == 0,
+                    "{name}: our order differs from OpenCV's (variant {variant})"
+                );
                 let max = best.iter().cloned().fold(0.0, f64::max);
                 let mean = best.iter().sum::<f64>() / best.len() as f64;
                 let ns = skip.iter().filter(|&&s| s).count();
@@ -341,6 +349,15 @@ fn bad_input_gives_none_or_clear_error() {
         ..cfg.clone()
     };
     assert_eq!(find_chessboard_corners(&photo, &smaller).unwrap(), None);
+    // Deterministic noise texture: many saddle points, no board.
+    let mut state = 12345u64;
+    let noise = GrayImage::from_fn(640, 480, |_, _| {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        image::Luma([(state >> 56) as u8])
+    });
+    assert_eq!(find_chessboard_corners(&noise, &cfg).unwrap(), None);
     let tiny = GrayImage::new(3, 2);
     assert_eq!(find_chessboard_corners(&tiny, &cfg).unwrap(), None);
     let mut nan = [[f64::NAN, 1.0]];

@@ -20,7 +20,9 @@
 //! 1. Saddle response: the negative Hessian determinant `Ixy² − Ixx·Iyy` of
 //!    the Gaussian-smoothed image (σ = [`ChessboardConfig::sigma`]), positive
 //!    at X-junctions, near zero on straight edges, negative on blobs;
-//!    3×3-neighbourhood non-maximum suppression in a `(2·nms_radius+1)²` window.
+//!    non-maximum suppression in a `(2·nms_radius+1)²` window, candidates
+//!    below [`ChessboardConfig::response_fraction`] of the strongest dropped,
+//!    a quadratic fit of the response for the sub-pixel start.
 //! 2. Each candidate must look like a chessboard corner: on a circle of
 //!    radius [`ChessboardConfig::ring_radius`] around it the intensity,
 //!    thresholded at the mid-level, changes exactly four times, with opposite
@@ -33,9 +35,13 @@
 //!    follows perspective and lens distortion locally) and filled with the
 //!    nearest unused candidate within [`ChessboardConfig::match_tolerance`]
 //!    of the local step.
-//! 4. The grown grid must be complete and exactly `pattern` (in either
-//!    orientation), and the outer squares (one step beyond the outer corners)
-//!    must lie inside the image; otherwise the next seed is tried, and after
+//! 4. Incomplete outer rows or columns are pruned while the grid is larger
+//!    than the pattern (false corners on the paper's edge next to the
+//!    board); a complete line beyond the pattern means a larger board and
+//!    rejects the seed. The grid must then be complete and exactly `pattern` (in either
+//!    orientation), and at least half of every outer square (half a step
+//!    beyond every outer corner) must lie inside the image; otherwise the
+//!    next seed is tried, and after
 //!    all, the image is rejected (`Ok(None)`): boards cut off by the image
 //!    border or of another size are rejected, not mis-detected.
 //! 5. The corners are ordered (see [`find_chessboard_corners`]) and refined
@@ -77,6 +83,9 @@ pub struct ChessboardConfig {
     pub match_tolerance: f64,
     /// Maximum number of seeds tried before the image is rejected (at least 1).
     pub max_seeds: usize,
+    /// At most this many candidates (the strongest) enter grid growth, which
+    /// bounds the work on textured images (at least `pattern.0 · pattern.1`).
+    pub max_candidates: usize,
 }
 
 impl Default for ChessboardConfig {
@@ -93,6 +102,7 @@ impl Default for ChessboardConfig {
             response_fraction: 0.01,
             match_tolerance: 0.3,
             max_seeds: 60,
+            max_candidates: 1000,
         }
     }
 }
@@ -140,6 +150,9 @@ impl ChessboardConfig {
         if self.max_seeds < 1 {
             return bad("max_seeds must be at least 1");
         }
+        if self.max_candidates < self.pattern.0 * self.pattern.1 {
+            return bad("max_candidates must be at least pattern.0 * pattern.1");
+        }
         Ok(())
     }
 }
@@ -155,8 +168,9 @@ impl ChessboardConfig {
 /// on the image (`u` right, `v` down: their cross product is positive, as
 /// `u` × `v`), and of the two labellings left by the board's 180° symmetry
 /// the one whose row direction points more to the right (larger `u`
-/// component; ties broken downwards) is used. OpenCV's order may be this one
-/// or its reversal.
+/// component; ties broken downwards) is used. On all 17 Udacity `camera_cal`
+/// views that OpenCV 5.1 finds, this is exactly `cv2.findChessboardCorners`'
+/// order (tested); in general OpenCV's order may be this one or its reversal.
 ///
 /// Returns `Ok(None)` when no complete board of that size is visible: no
 /// board, a board cut off by the image border, or a board of another size.
@@ -184,9 +198,10 @@ pub fn find_chessboard_corners(
     if cands.len() < cfg.pattern.0 * cfg.pattern.1 {
         return Ok(None);
     }
-    let pts: Vec<[f64; 2]> = cands.iter().map(|c| c.p).collect();
-    for seed in 0..cands.len().min(cfg.max_seeds) {
-        let Some(grid) = grow_grid(&pts, seed, cfg.match_tolerance) else {
+    let pts: Vec<[f64; 2]> = cands.iter().take(cfg.max_candidates).map(|c| c.p).collect();
+    let max_cells = 3 * cfg.pattern.0 * cfg.pattern.1;
+    for seed in 0..pts.len().min(cfg.max_seeds) {
+        let Some(grid) = grow_grid(&pts, seed, cfg.match_tolerance, max_cells) else {
             continue;
         };
         if let Some(mut ordered) = accept_grid(&grid, &pts, cfg.pattern, w, h) {
@@ -510,7 +525,8 @@ fn norm(a: [f64; 2]) -> f64 {
 
 /// Grows a grid of candidate indices from `seed`; `None` when the seed has
 /// no two non-collinear neighbours.
-fn grow_grid(pts: &[[f64; 2]], seed: usize, tol: f64) -> Option<Grid> {
+/// Growth stops (and the seed is rejected) beyond `max_cells` cells.
+fn grow_grid(pts: &[[f64; 2]], seed: usize, tol: f64, max_cells: usize) -> Option<Grid> {
     let s = pts[seed];
     let mut by_dist: Vec<(f64, usize)> = pts
         .iter()
@@ -592,7 +608,10 @@ fn grow_grid(pts: &[[f64; 2]], seed: usize, tol: f64) -> Option<Grid> {
                 }
             }
         }
-        if !added || grid.len() > 4 * pts.len() {
+        if grid.len() > max_cells {
+            return None;
+        }
+        if !added {
             break;
         }
     }
