@@ -367,3 +367,33 @@ fn bad_input_gives_none_or_clear_error() {
     ));
     assert!(ChessboardConfig { eps: -1.0, ..cfg }.validate().is_err());
 }
+
+/// A photo turned by 90°: the same corners are found (pixel-exact image
+/// rotation, so the refined positions map exactly), relabelled by the
+/// documented rule (rows of 9 with the mean row direction to the right, the
+/// column direction clockwise from it).
+#[test]
+fn rotated_photo_gives_the_same_corners_in_the_documented_order() {
+    let gray = load_gray("calibration2.jpg");
+    let cfg = ChessboardConfig::default();
+    let base = find_chessboard_corners(&gray, &cfg).unwrap().unwrap();
+    // rotate90: (u, v) → (H − 1 − v, u) for a W × H image.
+    let hgt = gray.height() as f64;
+    let rot = image::imageops::rotate90(&gray);
+    let found = find_chessboard_corners(&rot, &cfg).unwrap().unwrap();
+    let mapped: Vec<[f64; 2]> = base.iter().map(|p| [hgt - 1.0 - p[1], p[0]]).collect();
+    let best = variants(&found, 9, 6)
+        .into_iter()
+        .map(|v| errors(&v, &mapped).into_iter().fold(0.0, f64::max))
+        .fold(f64::MAX, f64::min);
+    assert!(best < 1e-6, "rotated corners differ by {best} px");
+    let rd = (0..6).fold([0.0, 0.0], |a, r| {
+        [
+            a[0] + found[r * 9 + 8][0] - found[r * 9][0],
+            a[1] + found[r * 9 + 8][1] - found[r * 9][1],
+        ]
+    });
+    let cd = [found[45][0] - found[0][0], found[45][1] - found[0][1]];
+    assert!(rd[0] > 0.0, "mean row direction {rd:?} points right");
+    assert!(rd[0] * cd[1] - rd[1] * cd[0] > 0.0, "clockwise labelling");
+}

@@ -167,8 +167,8 @@ impl ChessboardConfig {
 /// and the column direction (corner 0 → `pattern.0`) form a clockwise pair
 /// on the image (`u` right, `v` down: their cross product is positive, as
 /// `u` × `v`), and of the two labellings left by the board's 180° symmetry
-/// the one whose row direction points more to the right (larger `u`
-/// component; ties broken downwards) is used. On all 17 Udacity `camera_cal`
+/// the one whose mean row direction (over all rows, first to last corner)
+/// has a positive `u` component (if zero, a positive `v` component) is used. On all 17 Udacity `camera_cal`
 /// views that OpenCV 5.1 finds, this is exactly `cv2.findChessboardCorners`'
 /// order (tested); in general OpenCV's order may be this one or its reversal.
 ///
@@ -697,8 +697,12 @@ fn accept_grid(
     if rd[0] * cd[1] - rd[1] * cd[0] < 0.0 {
         m.iter_mut().for_each(|row| row.reverse());
     }
-    // 180° ambiguity: the row direction points right (then down).
-    let rdir = sub(m[0][cols - 1], m[0][0]);
+    // 180° ambiguity: the mean row direction points right (then down); the
+    // mean over all rows changes sign exactly under the 180° relabelling.
+    let rdir = m.iter().fold([0.0, 0.0], |acc, row| {
+        let d = sub(row[cols - 1], row[0]);
+        [acc[0] + d[0], acc[1] + d[1]]
+    });
     if rdir[0] < 0.0 || (rdir[0] == 0.0 && rdir[1] < 0.0) {
         m.reverse();
         m.iter_mut().for_each(|row| row.reverse());
