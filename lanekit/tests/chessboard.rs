@@ -339,16 +339,41 @@ fn bad_input_gives_none_or_clear_error() {
     }
     let black = GrayImage::new(640, 480);
     assert_eq!(find_chessboard_corners(&black, &cfg).unwrap(), None);
-    let wrong = ChessboardConfig {
-        pattern: (8, 8),
+    // Wrong pattern sizes, on the photo and on the synthetic board: a clear
+    // error naming both sizes (never a detection).
+    let (syn, _) = render_board(&synthetic_h(), 640, 480);
+    for pattern in [(8, 8), (7, 5), (10, 7), (8, 6)] {
+        let wrong = ChessboardConfig {
+            pattern,
+            ..cfg.clone()
+        };
+        let r = find_chessboard_corners(&photo, &wrong);
+        eprintln!("pattern {pattern:?} on calibration2: {r:?}");
+        match r {
+            Err(LaneError::Calibration(m)) => {
+                assert!(m.contains("wrong pattern size") && m.contains("9x6"), "{m}")
+            }
+            other => panic!("pattern {pattern:?} on the 9x6 photo: {other:?}"),
+        }
+        match find_chessboard_corners(&syn, &wrong) {
+            Err(LaneError::Calibration(m)) => assert!(
+                m.contains("wrong pattern size")
+                    && m.contains("9x6")
+                    && m.contains(&format!("{}x{}", pattern.0, pattern.1)),
+                "{m}"
+            ),
+            other => panic!("pattern {pattern:?} on the synthetic 9x6 board: {other:?}"),
+        }
+    }
+    // The transposed pattern is the same board, rows of 6.
+    let transposed = ChessboardConfig {
+        pattern: (6, 9),
         ..cfg.clone()
     };
-    assert_eq!(find_chessboard_corners(&photo, &wrong).unwrap(), None);
-    let smaller = ChessboardConfig {
-        pattern: (7, 5),
-        ..cfg.clone()
-    };
-    assert_eq!(find_chessboard_corners(&photo, &smaller).unwrap(), None);
+    let t = find_chessboard_corners(&photo, &transposed)
+        .unwrap()
+        .unwrap();
+    assert_eq!(t.len(), 54);
     // Deterministic noise texture: many saddle points, no board.
     let mut state = 12345u64;
     let noise = GrayImage::from_fn(640, 480, |_, _| {

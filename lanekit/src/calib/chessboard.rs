@@ -41,9 +41,9 @@
 //!    rejects the seed. The grid must then be complete and exactly `pattern` (in either
 //!    orientation), and at least half of every outer square (half a step
 //!    beyond every outer corner) must lie inside the image; otherwise the
-//!    next seed is tried, and after
-//!    all, the image is rejected (`Ok(None)`): boards cut off by the image
-//!    border or of another size are rejected, not mis-detected.
+//!    next seed is tried, and after all, the image is rejected: `Ok(None)`
+//!    for a board cut off by the image border or no board, an error naming
+//!    both sizes for a whole board of another size; never a mis-detection.
 //! 5. The corners are ordered (see [`find_chessboard_corners`]) and refined
 //!    by [`corner_subpix`], the gradient-orthogonality iteration of
 //!    `cv2.cornerSubPix`.
@@ -168,16 +168,19 @@ impl ChessboardConfig {
 /// on the image (`u` right, `v` down: their cross product is positive, as
 /// `u` × `v`), and of the two labellings left by the board's 180° symmetry
 /// the one whose mean row direction (over all rows, first to last corner)
-/// has a positive `u` component (if zero, a positive `v` component) is used. On all 17 Udacity `camera_cal`
-/// views that OpenCV 5.1 finds, this is exactly `cv2.findChessboardCorners`'
-/// order (tested); in general OpenCV's order may be this one or its reversal.
+/// has a positive `u` component (if zero, a positive `v` component) is used.
+/// On all 17 Udacity `camera_cal` views that OpenCV 5.1 finds, this is
+/// exactly `cv2.findChessboardCorners`' order (tested); in general OpenCV's
+/// order may be this one or its reversal.
 ///
 /// Returns `Ok(None)` when no complete board of that size is visible: no
-/// board, a board cut off by the image border, or a board of another size.
+/// board, or a board cut off by the image border.
 ///
 /// # Errors
 /// [`LaneError::BadImage`] for an empty image; [`LaneError::Calibration`] for
-/// a pattern with fewer than 2 corners along a side;
+/// a pattern with fewer than 2 corners along a side, or when no board of
+/// `pattern` is found but a complete board (at least 3 × 3 inner corners,
+/// wholly inside the image) of another size is (the message gives both sizes);
 /// [`LaneError::InvalidConfig`] for other bad configuration fields.
 pub fn find_chessboard_corners(
     gray: &GrayImage,
@@ -195,11 +198,9 @@ pub fn find_chessboard_corners(
     let img = Plane { w, h, data: raw };
     let smooth = gaussian_smooth(&img, cfg.sigma);
     let cands = candidates(&img, &smooth, cfg);
-    if cands.len() < cfg.pattern.0 * cfg.pattern.1 {
-        return Ok(None);
-    }
     let pts: Vec<[f64; 2]> = cands.iter().take(cfg.max_candidates).map(|c| c.p).collect();
     let max_cells = 3 * cfg.pattern.0 * cfg.pattern.1;
+    let mut other: Option<(usize, usize)> = None;
     for seed in 0..pts.len().min(cfg.max_seeds) {
         let Some(grid) = grow_grid(&pts, seed, cfg.match_tolerance, max_cells) else {
             continue;
@@ -208,8 +209,82 @@ pub fn find_chessboard_corners(
             corner_subpix(gray, &mut ordered, cfg.subpix_window, cfg.max_iter, cfg.eps)?;
             return Ok(Some(ordered));
         }
+        if other.is_none() {
+            other = complete_other_size(&grid, &pts, cfg.pattern, w, h);
+        }
     }
-    Ok(None)
+    match other {
+        Some((a, b)) => Err(LaneError::Calibration(format!(
+            "wrong pattern size: looked for {}x{} inner corners, but a complete board of \
+             {a}x{b} inner corners is visible",
+            cfg.pattern.0, cfg.pattern.1
+        ))),
+        None => Ok(None),
+    }
+}
+
+/// `Some((long, short))` when the grown grid is a complete rectangle of at
+/// least 3 × 3 corners, of another size than `pattern`, with its outer
+/// squares at least half inside the image: a whole board of another size.
+fn complete_other_size(
+    grid: &Grid,
+    pts: &[[f64; 2]],
+    pattern: (usize, usize),
+    w: usize,
+    h: usize,
+) -> Option<(usize, usize)> {
+    let imin = grid.keys().map(|k| k.0).min()?;
+    let imax = grid.keys().map(|k| k.0).max()?;
+    let jmin = grid.keys().map(|k| k.1).min()?;
+    let jmax = grid.keys().map(|k| k.1).max()?;
+    let gw = (imax - imin + 1) as usize;
+    let gh = (jmax - jmin + 1) as usize;
+    let (long, short) = (gw.max(gh), gw.min(gh));
+    if grid.len() != gw * gh
+        || short < 3
+        || (long, short) == (pattern.0.max(pattern.1), pattern.0.min(pattern.1))
+    {
+        return None;
+    }
+    let m: Vec<Vec<[f64; 2]>> = (0..gh)
+        .map(|j| {
+            (0..gw)
+                .map(|i| pts[grid[&(imin + i as i64, jmin + j as i64)]])
+                .collect()
+        })
+        .collect();
+    outer_inside(&m, w, h).then_some((long, short))
+}
+
+/// Whether at least half of every outer square (half a step beyond every
+/// outer corner) lies inside the `w × h` image; `m` is rows × columns, each
+/// at least 2.
+fn outer_inside(m: &[Vec<[f64; 2]>], w: usize, h: usize) -> bool {
+    let rows = m.len();
+    let cols = m.first().map_or(0, |r| r.len());
+    if rows < 2 || cols < 2 {
+        return false;
+    }
+    let inside = |p: [f64; 2]| {
+        p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= (w - 1) as f64 && p[1] <= (h - 1) as f64
+    };
+    // Half a step beyond `a`, away from its inner neighbour `b`.
+    let beyond = |a: [f64; 2], b: [f64; 2]| [1.5 * a[0] - 0.5 * b[0], 1.5 * a[1] - 0.5 * b[1]];
+    for row in m {
+        if !inside(beyond(row[0], row[1])) || !inside(beyond(row[cols - 1], row[cols - 2])) {
+            return false;
+        }
+    }
+    let columns = m[0]
+        .iter()
+        .zip(&m[1])
+        .zip(m[rows - 1].iter().zip(&m[rows - 2]));
+    for ((&a, &b), (&y, &z)) in columns {
+        if !inside(beyond(a, b)) || !inside(beyond(y, z)) {
+            return false;
+        }
+    }
+    true
 }
 
 /// Refines corner positions in place to sub-pixel accuracy, as
@@ -707,26 +782,8 @@ fn accept_grid(
         m.reverse();
         m.iter_mut().for_each(|row| row.reverse());
     }
-    // The outer squares must be at least half inside the image (half a step
-    // beyond every outer corner).
-    let inside = |p: [f64; 2]| {
-        p[0] >= 0.0 && p[1] >= 0.0 && p[0] <= (w - 1) as f64 && p[1] <= (h - 1) as f64
-    };
-    // Half a step beyond `a`, away from its inner neighbour `b`.
-    let beyond = |a: [f64; 2], b: [f64; 2]| [1.5 * a[0] - 0.5 * b[0], 1.5 * a[1] - 0.5 * b[1]];
-    for row in &m {
-        if !inside(beyond(row[0], row[1])) || !inside(beyond(row[cols - 1], row[cols - 2])) {
-            return None;
-        }
-    }
-    let columns = m[0]
-        .iter()
-        .zip(&m[1])
-        .zip(m[rows - 1].iter().zip(&m[rows - 2]));
-    for ((&a, &b), (&y, &z)) in columns {
-        if !inside(beyond(a, b)) || !inside(beyond(y, z)) {
-            return None;
-        }
+    if !outer_inside(&m, w, h) {
+        return None;
     }
     Some(m.into_iter().flatten().collect())
 }
