@@ -14,10 +14,12 @@ fn photo_path(name: &str) -> String {
     )
 }
 
-/// Grey as `cv2.cvtColor(BGR2GRAY)`: the image crate's luma uses the same
-/// Rec. 601 weights.
+/// Grey as the fixture's `cv2.cvtColor(cv2.imread(f), COLOR_BGR2GRAY)`:
+/// lanekit's bit-exact OpenCV grey conversion (the image crate's own luma
+/// uses Rec. 709 weights, not OpenCV's Rec. 601).
 fn load_gray(name: &str) -> GrayImage {
-    image::open(photo_path(name)).unwrap().to_luma8()
+    let rgb = image::open(photo_path(name)).unwrap().to_rgb8();
+    lanekit::color::to_gray(&rgb, lanekit::ChannelOrder::Rgb)
 }
 
 fn fixture() -> serde_json::Value {
@@ -191,6 +193,12 @@ fn udacity_photos_match_opencv() {
     eprintln!(
         "all: max {max:.4} px, mean {mean:.4} px over {} corners ({n_unrefined} skipped)",
         all_err.len()
+    );
+    // Parity much tighter than the per-view bounds: the same refinement on
+    // the same grey image (decoders differ: libjpeg-turbo vs the image crate).
+    assert!(
+        max < 0.05 && mean < 0.005,
+        "overall max {max} mean {mean} px"
     );
 }
 

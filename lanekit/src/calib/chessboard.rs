@@ -3,6 +3,13 @@
 //! Coordinates: pixels, `u` to the right, `v` down, pixel centres at integer
 //! coordinates (the top-left pixel's centre is `[0.0, 0.0]`), as OpenCV.
 //!
+//! Input: an 8-bit grey image. For parity with OpenCV's
+//! `cvtColor(COLOR_BGR2GRAY)` convert colour photos with
+//! [`crate::color::to_gray`] (the `image` crate's `to_luma8` uses Rec. 709
+//! weights, not OpenCV's Rec. 601): on the Udacity photos the corners then
+//! agree with OpenCV 5.1 to 0.008 px (max) / 0.001 px (mean), against 0.04 /
+//! 0.006 px with `to_luma8`.
+//!
 //! # Choice: written here, not taken from a crate
 //!
 //! The maintained crate evaluated was `calib-targets` 0.16.1 (MIT OR
