@@ -345,6 +345,15 @@ fn bad_input_gives_none_or_clear_error() {
         Err(LaneError::Calibration(m)) => assert!(m.contains("pattern"), "{m}"),
         other => panic!("1x1 pattern: {other:?}"),
     }
+    let huge = ChessboardConfig {
+        pattern: (usize::MAX, 3),
+        max_candidates: usize::MAX,
+        ..cfg.clone()
+    };
+    assert!(matches!(
+        find_chessboard_corners(&photo, &huge),
+        Ok(None) | Err(LaneError::Calibration(_))
+    ));
     let black = GrayImage::new(640, 480);
     assert_eq!(find_chessboard_corners(&black, &cfg).unwrap(), None);
     // Wrong pattern sizes, on the photo and on the synthetic board: a clear

@@ -157,7 +157,7 @@ impl ChessboardConfig {
         if self.max_seeds < 1 {
             return bad("max_seeds must be at least 1");
         }
-        if self.max_candidates < self.pattern.0 * self.pattern.1 {
+        if self.max_candidates < self.pattern.0.saturating_mul(self.pattern.1) {
             return bad("max_candidates must be at least pattern.0 * pattern.1");
         }
         Ok(())
@@ -206,7 +206,11 @@ pub fn find_chessboard_corners(
     let smooth = gaussian_smooth(&img, cfg.sigma);
     let cands = candidates(&img, &smooth, cfg);
     let pts: Vec<[f64; 2]> = cands.iter().take(cfg.max_candidates).map(|c| c.p).collect();
-    let max_cells = 3 * cfg.pattern.0 * cfg.pattern.1;
+    let max_cells = cfg
+        .pattern
+        .0
+        .saturating_mul(cfg.pattern.1)
+        .saturating_mul(3);
     let mut other: Option<(usize, usize)> = None;
     for seed in 0..pts.len().min(cfg.max_seeds) {
         let Some(grid) = grow_grid(&pts, seed, cfg.match_tolerance, max_cells) else {
@@ -754,7 +758,7 @@ fn accept_grid(
     let jmax = grid.keys().map(|k| k.1).max()?;
     let gw = (imax - imin + 1) as usize;
     let gh = (jmax - jmin + 1) as usize;
-    if grid.len() != gw * gh || gw * gh != cols * rows {
+    if grid.len() != gw * gh || gw * gh != cols.saturating_mul(rows) {
         return None;
     }
     let at = |i: usize, j: usize| -> [f64; 2] { pts[grid[&(imin + i as i64, jmin + j as i64)]] };
