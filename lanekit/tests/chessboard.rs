@@ -439,3 +439,42 @@ fn rotated_photo_gives_the_same_corners_in_the_documented_order() {
     assert!(rd[0] > 0.0, "mean row direction {rd:?} points right");
     assert!(rd[0] * cd[1] - rd[1] * cd[0] > 0.0, "clockwise labelling");
 }
+
+/// Half-size photos (640 × 360, squares 10–65 px): the views OpenCV finds
+/// at full size are all still found, at half the full-size positions
+/// (centres at integer coordinates: p_half = (p_full + 0.5) / 2 − 0.5)
+/// within 1 half-size px (measured: 0.11–0.62 px; the 11 × 11 refinement
+/// window covers twice the board area at half size, and the most blurred
+/// views differ most).
+#[test]
+fn half_size_photos_are_found() {
+    let fx = fixture();
+    let cfg = ChessboardConfig::default();
+    let mut found = 0;
+    for im in fx["images"].as_array().unwrap() {
+        if !im["found"].as_bool().unwrap() {
+            continue;
+        }
+        let name = im["file"].as_str().unwrap();
+        let gray = load_gray(name);
+        let full = find_chessboard_corners(&gray, &cfg).unwrap().unwrap();
+        let half = image::imageops::resize(&gray, 640, 360, image::imageops::FilterType::Triangle);
+        match find_chessboard_corners(&half, &cfg).unwrap() {
+            Some(h) => {
+                let expect: Vec<[f64; 2]> = full
+                    .iter()
+                    .map(|p| [(p[0] + 0.5) / 2.0 - 0.5, (p[1] + 0.5) / 2.0 - 0.5])
+                    .collect();
+                let best = variants(&h, 9, 6)
+                    .into_iter()
+                    .map(|v| errors(&v, &expect).into_iter().fold(0.0, f64::max))
+                    .fold(f64::MAX, f64::min);
+                eprintln!("{name} half size: max {best:.3} px");
+                assert!(best < 1.0, "{name}: half-size corners off by {best} px");
+                found += 1;
+            }
+            None => eprintln!("{name} half size: not found"),
+        }
+    }
+    assert_eq!(found, 17);
+}
