@@ -82,6 +82,45 @@ enum Command {
     /// rate)/steer_rate_max. Prints the best factors, their objective and the
     /// objective at the factors in use (ControllerKind::tuned_knobs).
     Tune(TuneArgs),
+    /// Calibrate a camera from chessboard photos (lanekit::calib).
+    ///
+    /// Finds the inner corners on every image (views with no complete board
+    /// are skipped), runs Zhang's initialisation and Levenberg–Marquardt
+    /// refinement of fx, fy, cx, cy, k1, k2, p1, p2, k3 and every view's pose,
+    /// rejects outlier views, prints the result with per-view RMS
+    /// reprojection errors, and with --out writes it as ROS camera_info YAML.
+    Calibrate(CalibrateArgs),
+}
+
+#[derive(Debug, Clone, Args)]
+struct CalibrateArgs {
+    /// Inner corners of the board, COLUMNSxROWS (e.g. 9x6).
+    #[arg(long, default_value = "9x6", value_name = "CxR")]
+    pattern: String,
+
+    /// Side of one square, m (> 0).
+    #[arg(long, default_value_t = 0.025, value_name = "M")]
+    square: f64,
+
+    /// Keep k3 at 0.
+    #[arg(long)]
+    fix_k3: bool,
+
+    /// Keep the tangential terms p1, p2 at 0.
+    #[arg(long)]
+    fix_tangential: bool,
+
+    /// Camera name written into the camera_info YAML.
+    #[arg(long, default_value = "camera")]
+    name: String,
+
+    /// Write the calibration as ROS camera_info YAML to this file.
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+
+    /// The chessboard photos (PNG or JPEG, all the same size).
+    #[arg(required = true, value_name = "IMAGES")]
+    images: Vec<PathBuf>,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -386,7 +425,150 @@ fn real_main(cli: Cli) -> Result<(), TestbedError> {
         }
         Some(Command::Sweep(a)) => sweep(&a, cli.json),
         Some(Command::Tune(a)) => tune(&a, cli.json),
+        Some(Command::Calibrate(a)) => calibrate(&a, cli.json),
     }
+}
+
+fn calibrate(a: &CalibrateArgs, json: bool) -> Result<(), TestbedError> {
+    use lanekit::calib::chessboard::{find_chessboard_corners, ChessboardConfig};
+    use lanekit::calib::intrinsics::{board_points, calibrate, CalibrationConfig};
+    let pattern = a
+        .pattern
+        .split_once(['x', 'X'])
+        .and_then(|(c, r)| {
+            Some((
+                c.trim().parse::<usize>().ok()?,
+                r.trim().parse::<usize>().ok()?,
+            ))
+        })
+        .ok_or_else(|| {
+            TestbedError::config(format!(
+                "--pattern must be COLUMNSxROWS inner corners such as 9x6, got {:?}",
+                a.pattern
+            ))
+        })?;
+    if !(a.square.is_finite() && a.square > 0.0) {
+        return Err(TestbedError::config(format!(
+            "--square must be finite and > 0 m, got {}",
+            a.square
+        )));
+    }
+    let board = ChessboardConfig {
+        pattern,
+        ..ChessboardConfig::default()
+    };
+    let mut views = Vec::new();
+    let mut used = Vec::new();
+    let mut skipped = Vec::new();
+    let mut size = None;
+    for path in &a.images {
+        let img = lanekit::warp::read_image(path, lanekit::ChannelOrder::Rgb)?;
+        // The image size only seeds the principal point (as in OpenCV), so
+        // photos a pixel larger or smaller (the Udacity set has 1281x721
+        // ones) are used as they are; the first photo's size is reported.
+        size.get_or_insert(img.dimensions());
+        let gray = lanekit::color::to_gray(&img, lanekit::ChannelOrder::Rgb);
+        match find_chessboard_corners(&gray, &board)? {
+            Some(c) => {
+                views.push(c);
+                used.push(path.display().to_string());
+            }
+            None => skipped.push(path.display().to_string()),
+        }
+    }
+    let size = size.unwrap_or((0, 0));
+    let mut cfg = CalibrationConfig::default();
+    cfg.flags.fix_k3 = a.fix_k3;
+    cfg.flags.fix_tangential = a.fix_tangential;
+    let cal = calibrate(&views, &board_points(pattern, a.square), size, &cfg)?;
+    let info = cal.camera_info(&a.name);
+    if let Some(p) = &a.out {
+        std::fs::write(p, info.to_yaml()).map_err(|e| TestbedError::Io {
+            path: p.display().to_string(),
+            source: e,
+        })?;
+    }
+    let i = cal.camera.intrinsics;
+    let d = cal.camera.distortion;
+    if json {
+        #[derive(Serialize)]
+        struct View<'a> {
+            image: &'a str,
+            rms_px: f64,
+            rejected: bool,
+        }
+        #[derive(Serialize)]
+        struct CalJson<'a> {
+            pattern: (usize, usize),
+            square_m: f64,
+            image_size: (u32, u32),
+            fx: f64,
+            fy: f64,
+            cx: f64,
+            cy: f64,
+            distortion_k1_k2_p1_p2_k3: [f64; 5],
+            rms_px: f64,
+            converged: bool,
+            views: Vec<View<'a>>,
+            skipped: &'a [String],
+        }
+        let views: Vec<View> = used
+            .iter()
+            .enumerate()
+            .map(|(k, f)| View {
+                image: f,
+                rms_px: cal.view_rms_px[k],
+                rejected: cal.rejected.contains(&k),
+            })
+            .collect();
+        out_json(&CalJson {
+            pattern,
+            square_m: a.square,
+            image_size: size,
+            fx: i.fx,
+            fy: i.fy,
+            cx: i.cx,
+            cy: i.cy,
+            distortion_k1_k2_p1_p2_k3: [d.k1, d.k2, d.p1, d.p2, d.k3],
+            rms_px: cal.rms_px,
+            converged: cal.converged,
+            views,
+            skipped: &skipped,
+        })?;
+    } else {
+        let mut t = format!(
+            "Calibrated from {} of {} photos ({}x{} px, {}x{} inner corners, {} m squares), {} rejected as outliers, converged: {}\n\n\
+             fx {:.3} px, fy {:.3} px, cx {:.3} px, cy {:.3} px\n\
+             k1 {:.6}, k2 {:.6}, p1 {:.6}, p2 {:.6}, k3 {:.6}\n\
+             overall RMS reprojection error {:.4} px\n\n| view | RMS (px) | used |\n|---|---:|:---:|\n",
+            views.len() - cal.rejected.len(),
+            a.images.len(),
+            size.0,
+            size.1,
+            pattern.0,
+            pattern.1,
+            a.square,
+            cal.rejected.len(),
+            cal.converged,
+            i.fx, i.fy, i.cx, i.cy, d.k1, d.k2, d.p1, d.p2, d.k3, cal.rms_px
+        );
+        for (k, f) in used.iter().enumerate() {
+            let ok = if cal.rejected.contains(&k) {
+                "rejected"
+            } else {
+                "yes"
+            };
+            t.push_str(&format!("| {f} | {:.4} | {ok} |\n", cal.view_rms_px[k]));
+        }
+        for f in &skipped {
+            t.push_str(&format!("| {f} | — | no board found |\n"));
+        }
+        if let Some(p) = &a.out {
+            t.push_str(&format!("\nWrote {}\n", p.display()));
+        }
+        out(&t);
+    }
+    Ok(())
 }
 
 fn tune(a: &TuneArgs, json: bool) -> Result<(), TestbedError> {
