@@ -498,6 +498,25 @@ fn matches_opencv_on_udacity_corners() {
     }
     assert!(cal.rms_px <= cv["rms"].as_f64().unwrap() + 0.1);
     assert!((cal.rms_px - cv["rms"].as_f64().unwrap()).abs() < 1e-6);
+
+    // Undistorted positions of a 9 x 5 grid of pixels across the whole image
+    // agree with cv2.undistortPoints (P = K, iterated to convergence) of
+    // OpenCV's calibration within 1 px.
+    let grid = &v["undistort_grid"];
+    let mut worst = 0.0f64;
+    for (p, u) in grid["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(grid["undistorted"].as_array().unwrap())
+    {
+        let px = [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()];
+        let ours = cal.camera.undistort_pixel(px).unwrap();
+        let d = (ours[0] - u[0].as_f64().unwrap()).hypot(ours[1] - u[1].as_f64().unwrap());
+        worst = worst.max(d);
+    }
+    eprintln!("undistorted grid: largest difference {worst} px");
+    assert!(worst <= 1.0, "undistorted grid differs by {worst} px");
 }
 
 #[test]
