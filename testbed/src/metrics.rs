@@ -183,31 +183,14 @@ pub fn lane_departures(run: &Run) -> usize {
     let mut outside = false;
     let mut n = 0;
     for (e, s) in run.series.e_y.iter().zip(&run.series.s) {
-        let now = e.is_finite() && e.abs() > interp(prof, *s);
+        let limit = crate::scenario::interp_table(prof, *s).unwrap_or(run.departure_threshold_m);
+        let now = e.is_finite() && e.abs() > limit;
         if now && !outside {
             n += 1;
         }
         outside = now;
     }
     n
-}
-
-/// Piecewise-linear `(x, y)` table at `x`, constant beyond the ends (NaN when empty).
-fn interp(t: &[(f64, f64)], x: f64) -> f64 {
-    let Some(first) = t.first() else {
-        return f64::NAN;
-    };
-    if x <= first.0 {
-        return first.1;
-    }
-    for w in t.windows(2) {
-        let ((x0, y0), (x1, y1)) = (w[0], w[1]);
-        if x <= x1 {
-            let f = if x1 > x0 { (x - x0) / (x1 - x0) } else { 1.0 };
-            return y0 + f * (y1 - y0);
-        }
-    }
-    t.last().map_or(f64::NAN, |p| p.1)
 }
 
 /// Serde helpers for `f64` fields that may be non-finite: written as `null`

@@ -157,8 +157,9 @@ impl SpeedProfile {
 }
 
 /// Piecewise-linear interpolation in a `(x, y)` table with increasing `x`,
-/// constant beyond the ends; `None` for an empty table.
-fn interp_table(t: &[(f64, f64)], s: f64) -> Option<f64> {
+/// constant beyond the ends; `None` for an empty table. Used for speed
+/// tables, lane-width profiles and the departure-threshold profile.
+pub fn interp_table(t: &[(f64, f64)], s: f64) -> Option<f64> {
     let first = t.first()?;
     if s <= first.0 {
         return Some(first.1);
