@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 VPY    := $(VENV)/bin/python
 
-.PHONY: help test fmt fmt-check clippy cargo-test py-test venv bench run fixtures
+.PHONY: help test fmt fmt-check clippy cargo-test py-test venv bench bench-py run fixtures
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "}; {printf "  make %-11s %s\n", $$1, $$2}'
@@ -32,7 +32,12 @@ venv: $(VPY) ## create .venv and install lanempc (editable) with its test extras
 	$(VPY) -m pip install -e '.[test]'
 
 py-test: venv
+	$(VPY) -m mypy.stubtest lanempc
 	$(VPY) -m pytest -q
+
+bench-py: $(VPY) ## side-by-side Python benches against OpenCV, OSQP and cvxpy (benches/python)
+	$(VPY) -m pip install -e '.[bench]'
+	for s in benches/python/*.py; do $(VPY) $$s || exit 1; done
 
 bench: ## criterion benchmarks (cargo bench -p benches)
 	cargo bench -p benches
