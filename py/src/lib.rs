@@ -10,6 +10,7 @@
 
 use pyo3::prelude::*;
 
+mod camera;
 mod errors;
 mod lane;
 mod mpc;
@@ -24,6 +25,7 @@ fn _lanempc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     vehicle::register(m)?;
     mpc::register(m)?;
     lane::register(m)?;
+    camera::register(m)?;
     sim::register(m)?;
     // pyo3 keeps an `__all__` list; the Python submodules define the public
     // API, so the private module does not need one (and the stub stays simple).

@@ -40,6 +40,13 @@ class SolverError(LanempcError, RuntimeError):
 
 # (spacer: keep the sections apart so that parallel edits merge cleanly)
 
+# ---- camera: begin -----------------------------------------------------------
+
+
+# ---- camera: end -------------------------------------------------------------
+
+# (spacer: keep the sections apart so that parallel edits merge cleanly)
+
 # ---- testbed: begin ----------------------------------------------------------
 
 
