@@ -1,0 +1,1190 @@
+#!/usr/bin/env python3
+"""Lane keeping on a real car: camera -> lanempc lane pipeline -> MPC -> ArduPilot Rover.
+
+A companion-computer program (camera + Jetson-class computer + Pixhawk running
+ArduPilot Rover, connected over MAVLink). Every camera frame goes through
+``lanempc.lane.LanePipeline``; the detected centre line (vehicle frame, x forward,
+y left) is the reference path of a ``lanempc.mpc`` controller, whose steering and
+speed command goes to the car either
+
+* ``--mode rc``: as ``RC_CHANNELS_OVERRIDE`` (steering on channel 1, throttle on
+  channel 3, PWM mapping from a JSON file; the car in MANUAL or ACRO), or
+* ``--mode guided``: as ``SET_ATTITUDE_TARGET`` with type mask 163 (body yaw rate
+  and thrust; ArduPilot Rover turns the thrust into a target speed, thrust x
+  WP_SPEED) in GUIDED mode.
+
+Fail safe: lanes lost for ``--lost-frames`` consecutive frames, telemetry older
+than ``--stale-s``, no camera frame for ``--frame-timeout-s`` or an exception ->
+neutral command (centred steering, neutral throttle; zero speed and zero yaw rate
+in GUIDED) for ``--neutral-s``, then release (every override channel 0: control
+goes back to the RC transmitter). The overrides are also released on normal exit,
+on Ctrl-C (SIGINT) and on SIGTERM. Every cycle is logged to a CSV file.
+
+Conventions (as everywhere in lanempc): SI units, radians; vehicle frame x forward,
+y left; steering, yaw rate and lateral offset positive to the LEFT. MAVLink uses
+NED (x north, y east, z down) and body FRD (yaw rate positive clockwise seen from
+above): the conversions are in :func:`ned_to_enu_pose`, :func:`ned_yaw_rate_to_left`
+and :func:`left_yaw_rate_to_ned`.
+
+Run ``python drive.py --help`` for every option; README.md next to this file has
+the wiring and the ArduPilot parameters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import os
+import signal
+import sys
+import threading
+import time
+import traceback
+from dataclasses import dataclass, field
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+# pymavlink reads this at import time: use MAVLink 2 (ArduPilot's default).
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+MAV = mavutil.mavlink
+
+#: ``RC_CHANNELS_OVERRIDE`` chan1..chan8: 0 releases the channel back to the RC
+#: radio (ArduPilot then uses the transmitter again).
+RC_RELEASE = 0
+#: ``RC_CHANNELS_OVERRIDE`` chan1..chan8: UINT16_MAX means "ignore this field"
+#: (keep whatever the channel had). For chan9..chan18, 0 and UINT16_MAX both mean
+#: ignore and UINT16_MAX - 1 releases; this program never overrides chan9..18 and
+#: sends 0 (ignore) there.
+RC_IGNORE = 65535
+#: ``SET_ATTITUDE_TARGET.type_mask``: 163 = 0b1010_0011 = attitude ignored (128)
+#: + bit 5 (32) + body roll rate ignored (1) + body pitch rate ignored (2); body
+#: yaw rate (4) and throttle (64) are used. ArduPilot Rover in GUIDED reads
+#: ``body_yaw_rate`` (rad/s, FRD: positive = clockwise = turn right) and
+#: ``thrust`` in [-1, 1] as a fraction of its default speed (WP_SPEED).
+TYPE_MASK_YAW_RATE_THRUST = 163
+
+EXIT_OK = 0
+EXIT_ERROR = 1
+EXIT_NO_VEHICLE = 2
+EXIT_SIGINT = 130
+EXIT_SIGTERM = 143
+
+
+# --------------------------------------------------------------------------------------
+# Frames and geometry (pure functions, unit-tested)
+# --------------------------------------------------------------------------------------
+
+
+def wrap_angle(a: float) -> float:
+    """Wrap an angle (rad) to [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def ned_to_enu_pose(north: float, east: float, yaw_ned: float) -> tuple[float, float, float]:
+    """Pose from MAVLink NED to the library's world frame.
+
+    MAVLink ``LOCAL_POSITION_NED`` gives ``x`` north and ``y`` east (m), ``ATTITUDE``
+    gives ``yaw`` clockwise from north (rad). lanempc's world frame is ENU-like:
+    X east, Y north (m), yaw counter-clockwise from +X (east), so a car heading
+    north has ENU yaw +pi/2 and NED yaw 0. Returns ``(X, Y, yaw)`` (m, m, rad in
+    [-pi, pi)).
+    """
+    return float(east), float(north), wrap_angle(math.pi / 2.0 - yaw_ned)
+
+
+def enu_to_ned_pose(x: float, y: float, yaw_enu: float) -> tuple[float, float, float]:
+    """Inverse of :func:`ned_to_enu_pose`: ``(north, east, yaw_ned)`` (m, m, rad)."""
+    return float(y), float(x), wrap_angle(math.pi / 2.0 - yaw_enu)
+
+
+def ned_yaw_rate_to_left(yawspeed: float) -> float:
+    """``ATTITUDE.yawspeed`` (rad/s, about body z down: clockwise positive) to the
+    left-positive (counter-clockwise) yaw rate of the vehicle frame."""
+    return -float(yawspeed)
+
+
+def left_yaw_rate_to_ned(yaw_rate: float) -> float:
+    """Left-positive yaw rate (rad/s) to MAVLink body FRD (clockwise positive)."""
+    return -float(yaw_rate)
+
+
+def bicycle_yaw_rate(speed: float, steer: float, wheelbase: float) -> float:
+    """Kinematic bicycle yaw rate v tan(delta) / L (rad/s, left positive) for speed
+    ``speed`` (m/s), front-wheel angle ``steer`` (rad, left positive) and wheelbase
+    ``wheelbase`` (m)."""
+    return speed * math.tan(steer) / wheelbase
+
+
+def speed_to_thrust(speed: float, wp_speed: float) -> float:
+    """GUIDED ``SET_ATTITUDE_TARGET.thrust`` for a target speed (m/s): ArduPilot Rover
+    sets target speed = thrust x WP_SPEED, thrust clipped to [-1, 1]."""
+    if not (wp_speed > 0.0):
+        raise ValueError(f"wp_speed must be > 0 m/s, got {wp_speed}")
+    return max(-1.0, min(1.0, speed / wp_speed))
+
+
+# --------------------------------------------------------------------------------------
+# PWM mapping (RC_CHANNELS_OVERRIDE)
+# --------------------------------------------------------------------------------------
+
+
+@dataclass
+class ChannelMap:
+    """One RC channel: ``channel`` (1..8), PWM ``min`` < ``trim`` < ``max`` (us) and
+    ``reversed``. A normalised input u in [-1, 1] maps linearly to [trim, max] for
+    u >= 0 and to [min, trim] for u < 0 (negated first when reversed)."""
+
+    channel: int
+    min: int = 1100
+    trim: int = 1500
+    max: int = 1900
+    reversed: bool = False
+
+    def validate(self, name: str) -> None:
+        if not (isinstance(self.channel, int) and 1 <= self.channel <= 8):
+            raise ValueError(f"{name}.channel must be an integer 1..8, got {self.channel!r}")
+        for k in ("min", "trim", "max"):
+            v = getattr(self, k)
+            if not (isinstance(v, int) and 800 <= v <= 2200):
+                raise ValueError(f"{name}.{k} must be an integer PWM in [800, 2200] us, got {v!r}")
+        if not (self.min < self.trim < self.max):
+            raise ValueError(
+                f"{name}: need min < trim < max, got {self.min}, {self.trim}, {self.max}"
+            )
+
+    def to_pwm(self, u: float) -> int:
+        """PWM (us, an integer within [min, max]) for normalised input u."""
+        if not math.isfinite(u):
+            return self.trim
+        u = max(-1.0, min(1.0, u))
+        if self.reversed:
+            u = -u
+        pwm = self.trim + u * (self.max - self.trim if u >= 0 else self.trim - self.min)
+        return int(max(self.min, min(self.max, round(pwm))))
+
+    def from_pwm(self, pwm: float) -> float:
+        """Inverse of :meth:`to_pwm`: normalised input in [-1, 1]."""
+        if pwm >= self.trim:
+            u = (pwm - self.trim) / (self.max - self.trim)
+        else:
+            u = (pwm - self.trim) / (self.trim - self.min)
+        u = max(-1.0, min(1.0, u))
+        return -u if self.reversed else u
+
+
+@dataclass
+class RcConfig:
+    """PWM mapping of the car (read from JSON, see ``rc_config.json``).
+
+    Steering: ArduPilot's steering input is positive to the RIGHT (PWM above trim
+    turns right when the channel is not reversed), so the normalised steering input
+    is ``-steer / max_steer`` with ``steer`` left-positive (rad). Throttle: the
+    normalised input is ``speed / max_speed`` (m/s at full throttle), clipped to
+    [0, 1] unless ``allow_reverse``.
+    """
+
+    steering: ChannelMap = field(default_factory=lambda: ChannelMap(channel=1))
+    throttle: ChannelMap = field(default_factory=lambda: ChannelMap(channel=3))
+    max_steer: float = 0.4189
+    max_speed: float = 3.0
+    allow_reverse: bool = False
+
+    def validate(self) -> None:
+        self.steering.validate("steering")
+        self.throttle.validate("throttle")
+        if self.steering.channel == self.throttle.channel:
+            raise ValueError("steering and throttle must be on different channels")
+        if not (math.isfinite(self.max_steer) and self.max_steer > 0):
+            raise ValueError(f"max_steer must be > 0 rad, got {self.max_steer}")
+        if not (math.isfinite(self.max_speed) and self.max_speed > 0):
+            raise ValueError(f"max_speed must be > 0 m/s, got {self.max_speed}")
+
+    @staticmethod
+    def from_dict(d: dict[str, Any]) -> "RcConfig":
+        known = {"steering", "throttle", "max_steer", "max_speed", "allow_reverse", "comment"}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"unknown keys in RC config: {sorted(unknown)}")
+
+        def chan(name: str, default_channel: int) -> ChannelMap:
+            c = dict(d.get(name, {}))
+            c.pop("comment", None)
+            bad = set(c) - {"channel", "min", "trim", "max", "reversed"}
+            if bad:
+                raise ValueError(f"unknown keys in RC config '{name}': {sorted(bad)}")
+            c.setdefault("channel", default_channel)
+            return ChannelMap(**c)
+
+        cfg = RcConfig(
+            steering=chan("steering", 1),
+            throttle=chan("throttle", 3),
+            max_steer=float(d.get("max_steer", 0.4189)),
+            max_speed=float(d.get("max_speed", 3.0)),
+            allow_reverse=bool(d.get("allow_reverse", False)),
+        )
+        cfg.validate()
+        return cfg
+
+    @staticmethod
+    def load(path: str) -> "RcConfig":
+        with open(path, encoding="utf-8") as f:
+            return RcConfig.from_dict(json.load(f))
+
+    def steer_pwm(self, steer: float) -> int:
+        """Steering PWM for a front-wheel angle (rad, left positive)."""
+        return self.steering.to_pwm(-steer / self.max_steer)
+
+    def throttle_pwm(self, speed: float) -> int:
+        """Throttle PWM for a speed (m/s)."""
+        u = speed / self.max_speed if math.isfinite(speed) else 0.0
+        if not self.allow_reverse:
+            u = max(0.0, u)
+        return self.throttle.to_pwm(u)
+
+    def channels(self, steer_pwm: int, throttle_pwm: int) -> list[int]:
+        """chan1..chan8 of an override: steering and throttle set, the others
+        ``RC_IGNORE`` (UINT16_MAX: left alone)."""
+        ch = [RC_IGNORE] * 8
+        ch[self.steering.channel - 1] = steer_pwm
+        ch[self.throttle.channel - 1] = throttle_pwm
+        return ch
+
+
+# --------------------------------------------------------------------------------------
+# Telemetry (filled by the receiver thread)
+# --------------------------------------------------------------------------------------
+
+
+class Telemetry:
+    """Latest vehicle telemetry with reception times (``time.monotonic()``, s)."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.groundspeed = 0.0  # m/s, VFR_HUD.groundspeed
+        self.t_vfr: Optional[float] = None
+        self.yaw_ned = 0.0  # rad, ATTITUDE.yaw (clockwise from north)
+        self.yawspeed_ned = 0.0  # rad/s, ATTITUDE.yawspeed (clockwise positive)
+        self.t_att: Optional[float] = None
+        self.north = 0.0  # m, LOCAL_POSITION_NED.x
+        self.east = 0.0  # m, LOCAL_POSITION_NED.y
+        self.t_pos: Optional[float] = None
+        self.t_hb: Optional[float] = None
+        self.custom_mode = -1
+        self.acks: dict[int, int] = {}  # command id -> MAV_RESULT
+        self.params: dict[str, float] = {}
+
+    def handle(self, msg: Any) -> None:
+        t = time.monotonic()
+        kind = msg.get_type()
+        with self.lock:
+            if kind == "VFR_HUD":
+                self.groundspeed = float(msg.groundspeed)
+                self.t_vfr = t
+            elif kind == "ATTITUDE":
+                self.yaw_ned = float(msg.yaw)
+                self.yawspeed_ned = float(msg.yawspeed)
+                self.t_att = t
+            elif kind == "LOCAL_POSITION_NED":
+                self.north = float(msg.x)
+                self.east = float(msg.y)
+                self.t_pos = t
+            elif kind == "HEARTBEAT" and msg.type != MAV.MAV_TYPE_GCS:
+                self.t_hb = t
+                self.custom_mode = int(msg.custom_mode)
+            elif kind == "COMMAND_ACK":
+                self.acks[int(msg.command)] = int(msg.result)
+            elif kind == "PARAM_VALUE":
+                pid = msg.param_id
+                if isinstance(pid, bytes):
+                    pid = pid.decode("ascii", "replace")
+                self.params[pid.rstrip("\x00")] = float(msg.param_value)
+
+    def age(self, need_position: bool, now: Optional[float] = None) -> float:
+        """Age (s) of the oldest telemetry the loop needs (VFR_HUD, ATTITUDE, and
+        LOCAL_POSITION_NED with the synthetic camera); inf before the first one."""
+        now = time.monotonic() if now is None else now
+        with self.lock:
+            ts = [self.t_vfr, self.t_att] + ([self.t_pos] if need_position else [])
+        if any(t is None for t in ts):
+            return math.inf
+        return now - min(ts)  # type: ignore[type-var]
+
+    def state(self) -> tuple[float, float]:
+        """``(speed m/s, yaw rate rad/s left positive)``."""
+        with self.lock:
+            return self.groundspeed, ned_yaw_rate_to_left(self.yawspeed_ned)
+
+    def pose_enu(self) -> tuple[float, float, float]:
+        """``(X east m, Y north m, yaw rad CCW from east)`` from the latest telemetry."""
+        with self.lock:
+            return ned_to_enu_pose(self.north, self.east, self.yaw_ned)
+
+
+# --------------------------------------------------------------------------------------
+# MAVLink link
+# --------------------------------------------------------------------------------------
+
+
+class Link:
+    """A pymavlink connection as a GCS (system id 255 by default: ArduPilot only
+    accepts RC overrides from SYSID_MYGCS, 255 by default)."""
+
+    def __init__(self, url: str, baud: int, source_system: int, source_component: int) -> None:
+        self.conn = mavutil.mavlink_connection(
+            url, baud=baud, source_system=source_system, source_component=source_component
+        )
+        self.send_lock = threading.Lock()
+        self.target_system = 1
+        self.target_component = 1
+        self.telemetry = Telemetry()
+        self.vehicle_type: Optional[int] = None
+        self._stop = threading.Event()
+        self._rx: Optional[threading.Thread] = None
+        self._hb: Optional[threading.Thread] = None
+        self.rx_error: Optional[BaseException] = None
+        self.t0 = time.monotonic()
+
+    def heartbeat(self) -> None:
+        """Send one GCS heartbeat."""
+        with self.send_lock:
+            self.conn.mav.heartbeat_send(
+                MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID, 0, 0, MAV.MAV_STATE_ACTIVE
+            )
+
+    def wait_vehicle(self, timeout: float) -> bool:
+        """Wait (s) for the vehicle's heartbeat, sending GCS heartbeats at 1 Hz
+        meanwhile (so that a ``udpout:`` vehicle learns where to send)."""
+        deadline = time.monotonic() + timeout
+        next_hb = 0.0
+        while time.monotonic() < deadline:
+            if time.monotonic() >= next_hb:
+                try:
+                    self.heartbeat()
+                except OSError:
+                    pass  # udpin: nobody to send to yet
+                next_hb = time.monotonic() + 1.0
+            msg = self.conn.recv_match(blocking=True, timeout=0.2)
+            if msg is None:
+                continue
+            self.telemetry.handle(msg)
+            if msg.get_type() == "HEARTBEAT" and msg.type != MAV.MAV_TYPE_GCS:
+                self.target_system = msg.get_srcSystem()
+                self.target_component = msg.get_srcComponent()
+                self.vehicle_type = int(msg.type)
+                self.conn.target_system = self.target_system
+                self.conn.target_component = self.target_component
+                return True
+        return False
+
+    def start(self) -> None:
+        """Start the receiver thread and the 1 Hz GCS heartbeat thread."""
+        self._rx = threading.Thread(target=self._receive, name="mavlink-rx", daemon=True)
+        self._hb = threading.Thread(target=self._heartbeats, name="gcs-heartbeat", daemon=True)
+        self._rx.start()
+        self._hb.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        for t in (self._hb, self._rx):
+            if t is not None:
+                t.join(timeout=1.0)
+
+    def _receive(self) -> None:
+        try:
+            while not self._stop.is_set():
+                msg = self.conn.recv_match(blocking=True, timeout=0.05)
+                if msg is not None and msg.get_srcSystem() == self.target_system:
+                    self.telemetry.handle(msg)
+        except BaseException as e:  # noqa: BLE001 - reported to the main loop
+            self.rx_error = e
+
+    def _heartbeats(self) -> None:
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                self.heartbeat()
+            except OSError:
+                pass
+            next_t += 1.0
+            self._stop.wait(max(0.0, next_t - time.monotonic()))
+
+    def command_long(self, command: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        with self.send_lock:
+            self.conn.mav.command_long_send(
+                self.target_system, self.target_component, command, 0, *p
+            )
+
+    def command_acked(self, command: int, *params: float, timeout: float = 1.5, tries: int = 3) -> Optional[int]:
+        """Send a COMMAND_LONG and wait for its COMMAND_ACK (needs the receiver
+        thread). Returns the MAV_RESULT or None without an answer."""
+        for _ in range(tries):
+            with self.telemetry.lock:
+                self.telemetry.acks.pop(command, None)
+            self.command_long(command, *params)
+            deadline = time.monotonic() + timeout / tries
+            while time.monotonic() < deadline:
+                with self.telemetry.lock:
+                    if command in self.telemetry.acks:
+                        return self.telemetry.acks[command]
+                time.sleep(0.01)
+        return None
+
+    def set_message_interval(self, msg_id: int, rate_hz: float) -> Optional[int]:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval (us)."""
+        return self.command_acked(
+            MAV.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), 1e6 / rate_hz
+        )
+
+    def set_mode(self, name: str) -> Optional[int]:
+        """Request a flight mode by name (ArduPilot Rover names: MANUAL, ACRO,
+        GUIDED, HOLD, ...) with MAV_CMD_DO_SET_MODE."""
+        mapping = mavutil.mode_mapping_bynumber(self.vehicle_type or MAV.MAV_TYPE_GROUND_ROVER)
+        if mapping is None:
+            raise ValueError("no mode mapping for this vehicle type")
+        by_name = {v: k for k, v in mapping.items()}
+        if name.upper() not in by_name:
+            raise ValueError(f"unknown mode {name!r}; known: {sorted(by_name)}")
+        return self.command_acked(
+            MAV.MAV_CMD_DO_SET_MODE,
+            float(MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+            float(by_name[name.upper()]),
+        )
+
+    def arm(self) -> Optional[int]:
+        return self.command_acked(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
+
+    def read_param(self, name: str, timeout: float = 2.0) -> Optional[float]:
+        """PARAM_REQUEST_READ by name; the value or None without an answer."""
+        with self.telemetry.lock:
+            self.telemetry.params.pop(name, None)
+        with self.send_lock:
+            self.conn.mav.param_request_read_send(
+                self.target_system, self.target_component, name.encode("ascii"), -1
+            )
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self.telemetry.lock:
+                if name in self.telemetry.params:
+                    return self.telemetry.params[name]
+            time.sleep(0.01)
+        return None
+
+    def rc_override(self, chan1_8: list[int]) -> None:
+        """RC_CHANNELS_OVERRIDE with chan1..8 as given (0 = release, 65535 = ignore)
+        and chan9..18 = 0 (ignore)."""
+        with self.send_lock:
+            self.conn.mav.rc_channels_override_send(
+                self.target_system, self.target_component, *chan1_8
+            )
+
+    def rc_release(self) -> None:
+        """Release every channel (chan1..8 = 0) back to the RC radio."""
+        self.rc_override([RC_RELEASE] * 8)
+
+    def attitude_target(self, yaw_rate_ned: float, thrust: float) -> None:
+        """SET_ATTITUDE_TARGET, type mask 163: body yaw rate (rad/s, FRD) + thrust."""
+        ms = int((time.monotonic() - self.t0) * 1000) & 0xFFFFFFFF
+        with self.send_lock:
+            self.conn.mav.set_attitude_target_send(
+                ms,
+                self.target_system,
+                self.target_component,
+                TYPE_MASK_YAW_RATE_THRUST,
+                [1.0, 0.0, 0.0, 0.0],
+                0.0,
+                0.0,
+                float(yaw_rate_ned),
+                float(thrust),
+            )
+
+    def close(self) -> None:
+        self.stop()
+        try:
+            self.conn.close()
+        except Exception:  # noqa: BLE001
+            pass
+
+
+# --------------------------------------------------------------------------------------
+# lanempc integration (the only place that touches the lanempc API)
+# --------------------------------------------------------------------------------------
+
+
+def make_vehicle_params(args: argparse.Namespace) -> Any:
+    """``lanempc.vehicle.VehicleParams`` preset named by ``--vehicle``."""
+    from lanempc import vehicle
+
+    return getattr(vehicle.VehicleParams, args.vehicle)()
+
+
+def make_pipeline(args: argparse.Namespace) -> Any:
+    """``lanempc.lane.LanePipeline`` from the ``--pipeline`` preset."""
+    from lanempc import lane
+
+    return lane.LanePipeline(getattr(lane.PipelineConfig, args.pipeline)())
+
+
+def make_controller(args: argparse.Namespace, params: Any) -> Any:
+    """The ``--controller`` of ``lanempc.mpc`` for these vehicle parameters."""
+    from lanempc import mpc
+
+    kind = args.controller
+    if kind == "mpc":
+        return mpc.Mpc(params, mpc.MpcConfig(v_ref=args.speed))
+    if kind == "pid":
+        return mpc.Pid(mpc.PidConfig())
+    if kind == "stanley":
+        return mpc.Stanley(params, mpc.StanleyConfig())
+    if kind == "pure_pursuit":
+        return mpc.PurePursuit(params, mpc.PurePursuitConfig())
+    if kind == "lqr":
+        return mpc.Lqr(params, mpc.LqrConfig())
+    raise ValueError(f"unknown controller {kind!r}")
+
+
+def estimate_to_path(estimate: Any, args: argparse.Namespace) -> Any:
+    """Reference path in the vehicle frame (x forward, y left, m) from a lane
+    estimate's centre line."""
+    from lanempc import vehicle
+
+    pts = np.asarray(estimate.sample_center(args.path_length, args.path_ds), dtype=np.float64)
+    return vehicle.Path(pts)
+
+
+def make_state(speed: float, yaw_rate: float, steer: float) -> Any:
+    """``lanempc.vehicle.VehicleState`` at the origin of the vehicle frame."""
+    from lanempc import vehicle
+
+    return vehicle.VehicleState(v=speed, yaw_rate=yaw_rate, steer=steer)
+
+
+def controller_step(controller: Any, state: Any, path: Any, dt: float) -> tuple[float, Optional[float]]:
+    """One controller step: ``(steer rad left positive, speed m/s or None)``."""
+    cmd, _diag = controller.step(state, path, dt)
+    return float(cmd.steer), (None if cmd.speed is None else float(cmd.speed))
+
+
+def parse_road(spec: str) -> tuple[str, float]:
+    """``--synth-road``: ``straight`` (centre line y = 0 along +X) or ``arc:R``
+    (through the origin heading +X, signed radius R m, positive = turning left)."""
+    if spec == "straight":
+        return "straight", 0.0
+    if spec.startswith("arc:"):
+        r = float(spec[4:])
+        if not (math.isfinite(r) and abs(r) > 0.5):
+            raise ValueError(f"--synth-road arc:R needs |R| > 0.5 m, got {r}")
+        return "arc", r
+    raise ValueError(f"--synth-road must be 'straight' or 'arc:R', got {spec!r}")
+
+
+def make_synth_camera(args: argparse.Namespace) -> Any:
+    """``lanempc.lane.SynthCamera`` rendering the ``--synth-road`` road."""
+    from lanempc import lane
+
+    kind, radius = parse_road(args.synth_road)
+    cfg = getattr(lane.SynthConfig, args.synth_preset)()
+    if kind == "straight":
+        return lane.SynthCamera(cfg, road="straight")
+    return lane.SynthCamera(cfg, road="arc", radius=radius)
+
+
+def render_synth(camera: Any, x: float, y: float, yaw: float) -> np.ndarray:
+    """Render a BGR frame from the world pose (X east m, Y north m, yaw rad CCW)."""
+    return np.asarray(camera.render(x, y, yaw))
+
+
+def lanes_ok(estimate: Any, accept_one_side: bool) -> bool:
+    status = str(estimate.status)
+    return status == "ok" or (accept_one_side and status == "one_side")
+
+
+# --------------------------------------------------------------------------------------
+# Frame sources
+# --------------------------------------------------------------------------------------
+
+
+class FrameSlot:
+    """Latest frame from the source thread (older unprocessed frames are dropped)."""
+
+    def __init__(self) -> None:
+        self.cond = threading.Condition()
+        self.frame: Optional[np.ndarray] = None
+        self.index = -1
+        self.t = 0.0
+        self.taken = -1
+        self.dropped = 0
+        self.finished = False
+        self.error: Optional[BaseException] = None
+
+    def put(self, frame: np.ndarray) -> None:
+        with self.cond:
+            if self.index > self.taken:
+                self.dropped += 1
+            self.index += 1
+            self.frame = frame
+            self.t = time.monotonic()
+            self.cond.notify_all()
+
+    def take(self, timeout: float) -> Optional[tuple[int, float, np.ndarray]]:
+        with self.cond:
+            if self.index <= self.taken and not self.finished and self.error is None:
+                self.cond.wait(timeout)
+            if self.error is not None:
+                raise RuntimeError("frame source failed") from self.error
+            if self.index > self.taken and self.frame is not None:
+                self.taken = self.index
+                return self.index, self.t, self.frame
+            return None
+
+    def finish(self, error: Optional[BaseException] = None) -> None:
+        with self.cond:
+            self.finished = True
+            self.error = error
+            self.cond.notify_all()
+
+
+class FrameSource(threading.Thread):
+    """Reads frames in a thread: from ``cv2.VideoCapture`` (a device index paces
+    itself; a file is paced at ``fps``) or from a render callback at ``fps``."""
+
+    def __init__(self, slot: FrameSlot, fps: float, read: Callable[[], Optional[np.ndarray]], paced: bool) -> None:
+        super().__init__(name="frames", daemon=True)
+        self.slot, self.fps, self.read, self.paced = slot, fps, read, paced
+        self.stop_event = threading.Event()
+
+    def run(self) -> None:
+        period = 1.0 / self.fps
+        next_t = time.monotonic()
+        try:
+            while not self.stop_event.is_set():
+                if self.paced:
+                    delay = next_t - time.monotonic()
+                    if delay > 0 and self.stop_event.wait(delay):
+                        break
+                    next_t = max(next_t + period, time.monotonic() - period)
+                frame = self.read()
+                if frame is None:
+                    self.slot.finish()
+                    return
+                self.slot.put(frame)
+            self.slot.finish()
+        except BaseException as e:  # noqa: BLE001 - handed to the main loop
+            self.slot.finish(e)
+
+
+def open_video(spec: str, args: argparse.Namespace) -> tuple[Callable[[], Optional[np.ndarray]], bool, Any]:
+    """``cv2.VideoCapture`` on a device index (``"0"``) or a file/URL. Returns
+    ``(read, paced, capture)``: files are paced at ``--fps`` by the source thread."""
+    import cv2
+
+    is_device = spec.isdigit()
+    cap = cv2.VideoCapture(int(spec)) if is_device else cv2.VideoCapture(spec)
+    if not cap.isOpened():
+        raise RuntimeError(f"cannot open video source {spec!r}")
+    if is_device:
+        if args.width:
+            cap.set(cv2.CAP_PROP_FRAME_WIDTH, args.width)
+        if args.height:
+            cap.set(cv2.CAP_PROP_FRAME_HEIGHT, args.height)
+        cap.set(cv2.CAP_PROP_FPS, args.fps)
+
+    def read() -> Optional[np.ndarray]:
+        ok, frame = cap.read()
+        return frame if ok else None
+
+    return read, not is_device, cap
+
+
+# --------------------------------------------------------------------------------------
+# Fail safe
+# --------------------------------------------------------------------------------------
+
+IDLE = "idle"  # not commanding (start, or released and waiting for good conditions)
+ACTIVE = "active"  # commanding from the controller
+NEUTRAL = "neutral"  # fail safe: neutral command for --neutral-s
+RELEASED = "released"  # fail safe done: overrides released, nothing sent
+
+
+class Failsafe:
+    """The fail-safe state machine (pure logic, times in s).
+
+    idle --(fresh telemetry, frames, lanes seen for ``recover_frames`` frames)--> active
+    active --(any trigger)--> neutral --(after ``neutral_s``)--> released
+    released --(as idle, unless ``no_recover``)--> active
+    """
+
+    def __init__(self, neutral_s: float, recover_frames: int, no_recover: bool) -> None:
+        self.state = IDLE
+        self.reason = ""
+        self.t_neutral = 0.0
+        self.neutral_s = neutral_s
+        self.recover_frames = recover_frames
+        self.no_recover = no_recover
+        self.good_frames = 0
+        self.released_once = False
+
+    def update(self, now: float, trigger: str, lanes_seen: Optional[bool]) -> str:
+        """Advance. ``trigger``: non-empty reason when a fail-safe condition holds;
+        ``lanes_seen``: True/False on a new frame, None without one. Returns the
+        transition taken ("" if none): "engage", "failsafe", "release"."""
+        if lanes_seen is not None:
+            self.good_frames = self.good_frames + 1 if (lanes_seen and not trigger) else 0
+        if trigger:
+            self.good_frames = 0
+        if self.state == ACTIVE and trigger:
+            self.state, self.reason, self.t_neutral = NEUTRAL, trigger, now
+            return "failsafe"
+        if self.state == NEUTRAL and now - self.t_neutral >= self.neutral_s:
+            self.state = RELEASED
+            self.released_once = True
+            return "release"
+        if self.state in (IDLE, RELEASED) and not trigger:
+            if self.state == RELEASED and self.no_recover:
+                return ""
+            if self.good_frames >= self.recover_frames:
+                self.state, self.reason = ACTIVE, ""
+                return "engage"
+        return ""
+
+    def force(self, now: float, reason: str) -> None:
+        """Enter the neutral phase now (exit, signal, exception) if commanding."""
+        if self.state == ACTIVE:
+            self.state, self.reason, self.t_neutral = NEUTRAL, reason, now
+
+
+# --------------------------------------------------------------------------------------
+# The program
+# --------------------------------------------------------------------------------------
+
+LOG_FIELDS = [
+    "t_s",
+    "frame",
+    "lane_status",
+    "offset_m",
+    "heading_rad",
+    "steer_cmd_rad",
+    "speed_cmd_mps",
+    "yaw_rate_cmd_radps",
+    "pwm_steer_us",
+    "pwm_throttle_us",
+    "speed_mps",
+    "yaw_rate_radps",
+    "telemetry_age_s",
+    "lost_frames",
+    "failsafe_state",
+    "failsafe_reason",
+    "sent",
+]
+
+
+class Driver:
+    """The control loop: frames -> lane estimate -> controller -> MAVLink command."""
+
+    def __init__(self, args: argparse.Namespace, link: Link) -> None:
+        self.args = args
+        self.link = link
+        self.rc = RcConfig.load(args.rc_config) if args.mode == "rc" else None
+        self.params = make_vehicle_params(args)
+        self.wheelbase = float(self.params.wheelbase)
+        self.max_steer = args.max_steer if args.max_steer is not None else float(
+            getattr(self.params, "steer_max", 0.4189)
+        )
+        if self.rc is not None and args.max_steer is None:
+            self.max_steer = min(self.max_steer, self.rc.max_steer)
+        self.pipeline = make_pipeline(args)
+        self.controller = make_controller(args, self.params)
+        self.fs = Failsafe(args.neutral_s, args.recover_frames, args.no_recover)
+        self.stop_reason = ""
+        self.lost = 0
+        self.steer = 0.0
+        self.speed_cmd = 0.0
+        self.last_send = -math.inf
+        self.sent = 0
+        self.t_last_frame: Optional[float] = None
+        self.need_position = args.source == "synth"
+        self.log_file = open(args.log, "w", newline="", encoding="utf-8")
+        self.log = csv.DictWriter(self.log_file, fieldnames=LOG_FIELDS)
+        self.log.writeheader()
+        self.t0 = time.monotonic()
+        self.wp_speed = args.wp_speed
+
+    # ---- commands -------------------------------------------------------------------
+
+    def send_drive(self, steer: float, speed: float) -> dict[str, Any]:
+        """Send a drive command; returns the logged command fields."""
+        steer = max(-self.max_steer, min(self.max_steer, steer))
+        if self.rc is not None:
+            ps, pt = self.rc.steer_pwm(steer), self.rc.throttle_pwm(speed)
+            self.link.rc_override(self.rc.channels(ps, pt))
+            out = {"pwm_steer_us": ps, "pwm_throttle_us": pt, "yaw_rate_cmd_radps": ""}
+        else:
+            r = bicycle_yaw_rate(speed, steer, self.wheelbase)
+            self.link.attitude_target(left_yaw_rate_to_ned(r), speed_to_thrust(speed, self.wp_speed))
+            out = {"pwm_steer_us": "", "pwm_throttle_us": "", "yaw_rate_cmd_radps": r}
+        self.last_send = time.monotonic()
+        self.sent += 1
+        return {"steer_cmd_rad": steer, "speed_cmd_mps": speed, **out}
+
+    def send_neutral(self) -> dict[str, Any]:
+        """Centred steering and neutral throttle (RC: trim PWM), or zero speed and
+        zero yaw rate (GUIDED)."""
+        if self.rc is not None:
+            ps, pt = self.rc.steering.trim, self.rc.throttle.trim
+            self.link.rc_override(self.rc.channels(ps, pt))
+            out = {"pwm_steer_us": ps, "pwm_throttle_us": pt, "yaw_rate_cmd_radps": ""}
+        else:
+            self.link.attitude_target(0.0, 0.0)
+            out = {"pwm_steer_us": "", "pwm_throttle_us": "", "yaw_rate_cmd_radps": 0.0}
+        self.last_send = time.monotonic()
+        self.sent += 1
+        return {"steer_cmd_rad": 0.0, "speed_cmd_mps": 0.0, **out}
+
+    def send_release(self) -> dict[str, Any]:
+        """RC: every override channel 0 (released to the radio), sent three times
+        (MAVLink is lossy). GUIDED: nothing to release (Rover stops by itself after
+        3 s without targets); HOLD mode with --failsafe-hold."""
+        if self.rc is not None:
+            for _ in range(3):
+                self.link.rc_release()
+                time.sleep(0.02)
+            return {"pwm_steer_us": 0, "pwm_throttle_us": 0}
+        if self.args.failsafe_hold:
+            self.link.set_mode("HOLD")
+        return {}
+
+    # ---- loop -----------------------------------------------------------------------
+
+    def cycle(self, item: Optional[tuple[int, float, np.ndarray]]) -> None:
+        a = self.args
+        now = time.monotonic()
+        row: dict[str, Any] = {k: "" for k in LOG_FIELDS}
+        speed, yaw_rate = self.link.telemetry.state()
+        age = self.link.telemetry.age(self.need_position, now)
+        lanes_seen: Optional[bool] = None
+        new_cmd = False
+        if item is not None:
+            index, t_frame, frame = item
+            self.t_last_frame = t_frame
+            est = self.pipeline.process(frame, speed)
+            lanes_seen = lanes_ok(est, a.accept_one_side)
+            row.update(frame=index, lane_status=str(est.status))
+            self.lost = 0 if lanes_seen else self.lost + 1
+            if lanes_seen:
+                row.update(offset_m=float(est.offset), heading_rad=float(est.heading))
+                path = estimate_to_path(est, a)
+                state = make_state(speed, yaw_rate, self.steer)
+                steer, v = controller_step(self.controller, state, path, 1.0 / a.fps)
+                self.steer = steer if math.isfinite(steer) else 0.0
+                self.speed_cmd = a.speed if v is None or not math.isfinite(v) else min(v, a.speed)
+                new_cmd = True
+        trigger = ""
+        if self.link.rx_error is not None:
+            raise RuntimeError("MAVLink receiver failed") from self.link.rx_error
+        if age > a.stale_s:
+            trigger = "telemetry_stale"
+        elif self.t_last_frame is None or now - self.t_last_frame > a.frame_timeout_s:
+            trigger = "no_frames" if self.t_last_frame is not None else "no_frames_yet"
+        elif self.lost >= a.lost_frames:
+            trigger = "lanes_lost"
+        transition = self.fs.update(now, trigger, lanes_seen)
+        if transition == "engage":
+            self.controller.reset()
+            new_cmd = False  # the next frame's command starts from a fresh controller
+        keepalive_due = now - self.last_send >= 1.0 / a.keepalive_hz
+        sent = ""
+        if self.fs.state == ACTIVE and (new_cmd or keepalive_due):
+            row.update(self.send_drive(self.steer, self.speed_cmd))
+            sent = "drive" if new_cmd else "keepalive"
+        elif self.fs.state == NEUTRAL and (item is not None or keepalive_due or transition):
+            row.update(self.send_neutral())
+            sent = "neutral"
+        elif transition == "release":
+            row.update(self.send_release())
+            sent = "release"
+        row.update(
+            t_s=now - self.t0,
+            speed_mps=speed,
+            yaw_rate_radps=yaw_rate,
+            telemetry_age_s=age if math.isfinite(age) else "",
+            lost_frames=self.lost,
+            failsafe_state=self.fs.state,
+            failsafe_reason=self.fs.reason or trigger,
+            sent=sent,
+        )
+        self.log.writerow(row)
+        self.log_file.flush()
+
+    def shutdown(self, reason: str) -> None:
+        """Neutral (if commanding) for --neutral-s, then release; always releases."""
+        now = time.monotonic()
+        self.fs.force(now, reason)
+        if self.fs.state == NEUTRAL:
+            end = now + self.args.neutral_s
+            while time.monotonic() < end:
+                row = self.send_neutral()
+                self._log_event("neutral", reason, row)
+                time.sleep(1.0 / max(self.args.fps, 1.0))
+        self.fs.state, self.fs.reason = RELEASED, reason
+        if self.rc is not None:
+            row = self.send_release()
+        else:
+            for _ in range(3):
+                self.link.attitude_target(0.0, 0.0)
+                time.sleep(0.02)
+            row = {"steer_cmd_rad": 0.0, "speed_cmd_mps": 0.0, "yaw_rate_cmd_radps": 0.0}
+            if self.args.failsafe_hold:
+                self.link.set_mode("HOLD")
+        self._log_event("release", reason, row)
+
+    def _log_event(self, sent: str, reason: str, fields: dict[str, Any]) -> None:
+        row: dict[str, Any] = {k: "" for k in LOG_FIELDS}
+        row.update(fields)
+        row.update(
+            t_s=time.monotonic() - self.t0,
+            failsafe_state=self.fs.state,
+            failsafe_reason=reason,
+            sent=sent,
+            lost_frames=self.lost,
+        )
+        self.log.writerow(row)
+        self.log_file.flush()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    here = os.path.dirname(os.path.abspath(__file__))
+    p = argparse.ArgumentParser(
+        prog="drive.py",
+        description=(
+            "Lane keeping with lanempc on an ArduPilot Rover over MAVLink: camera frames -> "
+            "lane pipeline -> MPC -> RC_CHANNELS_OVERRIDE or GUIDED SET_ATTITUDE_TARGET, "
+            "with a fail safe (neutral, then release) and a CSV log of every cycle. "
+            "Units: SI (m, s, rad); steering and yaw rate positive to the left."
+        ),
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    g = p.add_argument_group("MAVLink connection")
+    g.add_argument("--connect", default="/dev/ttyACM0",
+                   help="pymavlink connection string: a serial device (/dev/ttyACM0, /dev/ttyTHS1), "
+                        "udpin:HOST:PORT (listen) or udpout:HOST:PORT (send to)")
+    g.add_argument("--baud", type=int, default=115200, help="serial baud rate (bit/s; ignored for UDP)")
+    g.add_argument("--source-system", type=int, default=255,
+                   help="our MAVLink system id; ArduPilot accepts RC overrides only from SYSID_MYGCS (255)")
+    g.add_argument("--source-component", type=int, default=190,
+                   help="our MAVLink component id (190 = MAV_COMP_ID_MISSIONPLANNER)")
+    g.add_argument("--heartbeat-timeout", type=float, default=10.0,
+                   help="how long to wait for the vehicle's heartbeat (s)")
+    g.add_argument("--telemetry-hz", type=float, default=50.0,
+                   help="rate requested with MAV_CMD_SET_MESSAGE_INTERVAL for VFR_HUD, ATTITUDE "
+                        "(and LOCAL_POSITION_NED with --source synth) (Hz)")
+
+    g = p.add_argument_group("command")
+    g.add_argument("--mode", choices=["rc", "guided"], default="rc",
+                   help="rc: RC_CHANNELS_OVERRIDE (car in MANUAL/ACRO); guided: SET_ATTITUDE_TARGET "
+                        "yaw rate + thrust (car in GUIDED)")
+    g.add_argument("--rc-config", default=os.path.join(here, "rc_config.json"),
+                   help="JSON PWM mapping for --mode rc (channels, min/trim/max us, reversed, "
+                        "max_steer rad, max_speed m/s)")
+    g.add_argument("--wp-speed", type=float, default=2.0,
+                   help="ArduPilot WP_SPEED (m/s) for --mode guided: thrust = speed / WP_SPEED; "
+                        "read from the vehicle with --read-wp-speed")
+    g.add_argument("--read-wp-speed", action="store_true",
+                   help="read WP_SPEED from the vehicle (PARAM_REQUEST_READ) instead of --wp-speed")
+    g.add_argument("--set-mode", default=None,
+                   help="request this flight mode at start (e.g. MANUAL, ACRO, GUIDED); default: "
+                        "GUIDED with --mode guided, unchanged with --mode rc")
+    g.add_argument("--arm", action="store_true", help="arm the vehicle at start")
+    g.add_argument("--failsafe-hold", action="store_true",
+                   help="--mode guided: also switch to HOLD when the fail safe releases and on exit")
+    g.add_argument("--speed", type=float, default=1.0, help="target speed (m/s); caps the controller's")
+    g.add_argument("--max-steer", type=float, default=None,
+                   help="steering limit (rad); default: the vehicle preset's steer_max (and the RC "
+                        "config's max_steer in rc mode, whichever is smaller)")
+    g.add_argument("--keepalive-hz", type=float, default=2.0,
+                   help="resend the last command at least this often when frames stall (Hz); "
+                        "ArduPilot drops RC overrides after RC_OVERRIDE_TIME (3 s) and GUIDED "
+                        "targets after 3 s")
+
+    g = p.add_argument_group("camera")
+    g.add_argument("--source", choices=["camera", "synth"], default="camera",
+                   help="camera: cv2.VideoCapture(--camera); synth: lanempc's synthetic camera "
+                        "rendered at the pose the vehicle reports (LOCAL_POSITION_NED + ATTITUDE)")
+    g.add_argument("--camera", default="0", help="cv2.VideoCapture source: device index or file/URL")
+    g.add_argument("--fps", type=float, default=30.0,
+                   help="camera rate (Hz): files and the synthetic camera are paced at it; the "
+                        "controller's dt is 1/fps")
+    g.add_argument("--width", type=int, default=0, help="capture width (px) for a device (0: driver default)")
+    g.add_argument("--height", type=int, default=0, help="capture height (px) for a device (0: driver default)")
+    g.add_argument("--synth-road", default="straight",
+                   help="synthetic road in the local frame (X east, Y north): 'straight' (centre line "
+                        "Y = 0 along +X) or 'arc:R' (through the origin heading +X, radius R m, "
+                        "positive = turning left)")
+    g.add_argument("--synth-preset", default="f1tenth",
+                   help="lanempc.lane.SynthConfig preset of the synthetic camera")
+
+    g = p.add_argument_group("lane keeping")
+    g.add_argument("--pipeline", default="synthetic_f1tenth",
+                   help="lanempc.lane.PipelineConfig preset (its camera geometry must match the car's)")
+    g.add_argument("--vehicle", default="f1tenth", help="lanempc.vehicle.VehicleParams preset")
+    g.add_argument("--controller", choices=["mpc", "pid", "stanley", "pure_pursuit", "lqr"],
+                   default="mpc", help="lanempc.mpc controller")
+    g.add_argument("--path-length", type=float, default=2.5,
+                   help="length of the reference path sampled from the lane estimate (m)")
+    g.add_argument("--path-ds", type=float, default=0.1, help="spacing of the reference path points (m)")
+    g.add_argument("--accept-one-side", action=argparse.BooleanOptionalAction, default=True,
+                   help="count a lane seen on one side only (status one_side) as seen")
+
+    g = p.add_argument_group("fail safe")
+    g.add_argument("--lost-frames", type=int, default=5,
+                   help="fail safe after this many consecutive frames without lanes")
+    g.add_argument("--stale-s", type=float, default=0.5, help="fail safe when telemetry is older than this (s)")
+    g.add_argument("--frame-timeout-s", type=float, default=1.0,
+                   help="fail safe when no camera frame arrived for this long (s)")
+    g.add_argument("--neutral-s", type=float, default=0.5,
+                   help="how long the fail safe sends the neutral command before releasing (s)")
+    g.add_argument("--recover-frames", type=int, default=5,
+                   help="after a fail safe, resume commanding after this many consecutive good frames")
+    g.add_argument("--no-recover", action="store_true", help="stay released after a fail safe")
+
+    g = p.add_argument_group("run")
+    g.add_argument("--duration", type=float, default=None, help="stop after this long (s; default: until Ctrl-C)")
+    g.add_argument("--log", default=None,
+                   help="CSV log of every cycle (default: drive-YYYYmmdd-HHMMSS.csv in the working directory)")
+    g.add_argument("--quiet", action="store_true", help="no status lines on stderr")
+    return p
+
+
+def validate_args(args: argparse.Namespace) -> None:
+    checks = [
+        (args.fps > 0, "--fps must be > 0 Hz"),
+        (args.telemetry_hz > 0, "--telemetry-hz must be > 0 Hz"),
+        (args.keepalive_hz >= 1.0, "--keepalive-hz must be >= 1 Hz"),
+        (args.lost_frames >= 1, "--lost-frames must be >= 1"),
+        (args.stale_s > 0, "--stale-s must be > 0 s"),
+        (args.frame_timeout_s > 0, "--frame-timeout-s must be > 0 s"),
+        (args.neutral_s >= 0, "--neutral-s must be >= 0 s"),
+        (args.recover_frames >= 1, "--recover-frames must be >= 1"),
+        (math.isfinite(args.speed) and args.speed >= 0, "--speed must be >= 0 m/s"),
+        (args.wp_speed > 0, "--wp-speed must be > 0 m/s"),
+        (args.path_length > 0 and args.path_ds > 0, "--path-length and --path-ds must be > 0 m"),
+        (args.duration is None or args.duration > 0, "--duration must be > 0 s"),
+    ]
+    for ok, msg in checks:
+        if not ok:
+            raise SystemExit(f"drive.py: error: {msg}")
+    if args.source == "synth":
+        parse_road(args.synth_road)
+
+
+def main(argv: Optional[list[str]] = None) -> int:
+    args = build_parser().parse_args(argv)
+    validate_args(args)
+    if args.log is None:
+        args.log = time.strftime("drive-%Y%m%d-%H%M%S.csv")
+
+    def say(msg: str) -> None:
+        if not args.quiet:
+            print(f"drive.py: {msg}", file=sys.stderr, flush=True)
+
+    stop = {"reason": ""}
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop["reason"] = "sigint" if signum == signal.SIGINT else "sigterm"
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+
+    link = Link(args.connect, args.baud, args.source_system, args.source_component)
+    say(f"waiting for the vehicle on {args.connect} ...")
+    if not link.wait_vehicle(args.heartbeat_timeout):
+        say("no vehicle heartbeat")
+        link.close()
+        return EXIT_NO_VEHICLE
+    say(f"vehicle sysid {link.target_system} compid {link.target_component} type {link.vehicle_type}")
+    link.start()
+
+    driver: Optional[Driver] = None
+    source: Optional[FrameSource] = None
+    code = EXIT_OK
+    reason = "exit"
+    try:
+        wanted = [MAV.MAVLINK_MSG_ID_VFR_HUD, MAV.MAVLINK_MSG_ID_ATTITUDE]
+        if args.source == "synth":
+            wanted.append(MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
+        for mid in wanted:
+            res = link.set_message_interval(mid, args.telemetry_hz)
+            if res != MAV.MAV_RESULT_ACCEPTED:
+                say(f"SET_MESSAGE_INTERVAL({mid}) not accepted (result {res}); continuing")
+        if args.mode == "guided" and args.read_wp_speed:
+            v = link.read_param("WP_SPEED")
+            if v is None or not v > 0:
+                raise RuntimeError(f"could not read a positive WP_SPEED (got {v})")
+            args.wp_speed = v
+            say(f"WP_SPEED = {v} m/s")
+        mode = args.set_mode or ("GUIDED" if args.mode == "guided" else None)
+        if mode:
+            res = link.set_mode(mode)
+            say(f"set mode {mode}: result {res}")
+        if args.arm:
+            say(f"arm: result {link.arm()}")
+
+        driver = Driver(args, link)
+        slot = FrameSlot()
+        if args.source == "synth":
+            cam = make_synth_camera(args)
+            tel = link.telemetry
+
+            def read_synth() -> Optional[np.ndarray]:
+                x, y, yaw = tel.pose_enu()
+                return render_synth(cam, x, y, yaw)
+
+            source = FrameSource(slot, args.fps, read_synth, paced=True)
+        else:
+            read, paced, _cap = open_video(args.camera, args)
+            source = FrameSource(slot, args.fps, read, paced=paced)
+        source.start()
+        t_end = None if args.duration is None else time.monotonic() + args.duration
+        tick = min(0.05, 0.5 / args.keepalive_hz)
+        last_status = 0.0
+        while True:
+            if stop["reason"]:
+                reason = stop["reason"]
+                code = EXIT_SIGINT if reason == "sigint" else EXIT_SIGTERM
+                break
+            if t_end is not None and time.monotonic() >= t_end:
+                reason = "duration"
+                break
+            item = slot.take(tick)
+            if item is None and slot.finished and slot.error is None:
+                reason = "end_of_video"
+                break
+            driver.cycle(item)
+            if time.monotonic() - last_status > 1.0:
+                last_status = time.monotonic()
+                say(f"state {driver.fs.state} {driver.fs.reason} lost {driver.lost} sent {driver.sent}")
+    except BaseException as e:  # noqa: BLE001 - every failure ends in the fail safe
+        traceback.print_exc()
+        reason, code = f"exception: {type(e).__name__}", EXIT_ERROR
+    finally:
+        if source is not None:
+            source.stop_event.set()
+        try:
+            if driver is not None:
+                driver.shutdown(reason)
+                driver.log_file.close()
+            elif args.mode == "rc":
+                for _ in range(3):
+                    link.rc_release()
+        finally:
+            say(f"stopped ({reason}); overrides released")
+            link.close()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
