@@ -733,19 +733,20 @@ class Failsafe:
         """Advance. ``trigger``: non-empty reason when a fail-safe condition holds;
         ``lanes_seen``: True/False on a new frame, None without one. Returns the
         transition taken ("" if none): "engage", "failsafe", "release"."""
-        if lanes_seen is not None:
-            self.good_frames = self.good_frames + 1 if (lanes_seen and not trigger) else 0
         if trigger:
             self.good_frames = 0
         if self.state == ACTIVE and trigger:
             self.state, self.reason, self.t_neutral = NEUTRAL, trigger, now
             return "failsafe"
-        if self.state == NEUTRAL and now - self.t_neutral >= self.neutral_s:
-            self.state = RELEASED
-            self.released_once = True
-            return "release"
-        if self.state in (IDLE, RELEASED) and not trigger:
-            if self.state == RELEASED and self.no_recover:
+        if self.state == NEUTRAL:
+            if now - self.t_neutral >= self.neutral_s:
+                self.state, self.good_frames, self.released_once = RELEASED, 0, True
+                return "release"
+            return ""
+        if self.state in (IDLE, RELEASED):
+            if lanes_seen is not None:
+                self.good_frames = self.good_frames + 1 if (lanes_seen and not trigger) else 0
+            if trigger or (self.state == RELEASED and self.no_recover):
                 return ""
             if self.good_frames >= self.recover_frames:
                 self.state, self.reason = ACTIVE, ""
@@ -867,7 +868,7 @@ class Driver:
         speed, yaw_rate = self.link.telemetry.state()
         age = self.link.telemetry.age(self.need_position, now)
         lanes_seen: Optional[bool] = None
-        new_cmd = False
+        est: Any = None
         if item is not None:
             index, t_frame, frame = item
             self.t_last_frame = t_frame
@@ -877,15 +878,9 @@ class Driver:
             self.lost = 0 if lanes_seen else self.lost + 1
             if lanes_seen:
                 row.update(offset_m=float(est.offset), heading_rad=float(est.heading))
-                path = estimate_to_path(est, a)
-                state = make_state(speed, yaw_rate, self.steer)
-                steer, v = controller_step(self.controller, state, path, 1.0 / a.fps)
-                self.steer = steer if math.isfinite(steer) else 0.0
-                self.speed_cmd = a.speed if v is None or not math.isfinite(v) else min(v, a.speed)
-                new_cmd = True
-        trigger = ""
         if self.link.rx_error is not None:
             raise RuntimeError("MAVLink receiver failed") from self.link.rx_error
+        trigger = ""
         if age > a.stale_s:
             trigger = "telemetry_stale"
         elif self.t_last_frame is None or now - self.t_last_frame > a.frame_timeout_s:
@@ -893,9 +888,17 @@ class Driver:
         elif self.lost >= a.lost_frames:
             trigger = "lanes_lost"
         transition = self.fs.update(now, trigger, lanes_seen)
-        if transition == "engage":
-            self.controller.reset()
-            new_cmd = False  # the next frame's command starts from a fresh controller
+        new_cmd = False
+        if self.fs.state == ACTIVE and lanes_seen:
+            if transition == "engage":
+                self.controller.reset()
+                self.steer = 0.0
+            path = estimate_to_path(est, a)
+            state = make_state(speed, yaw_rate, self.steer)
+            steer, v = controller_step(self.controller, state, path, 1.0 / a.fps)
+            self.steer = steer if math.isfinite(steer) else 0.0
+            self.speed_cmd = a.speed if v is None or not math.isfinite(v) else min(v, a.speed)
+            new_cmd = True
         keepalive_due = now - self.last_send >= 1.0 / a.keepalive_hz
         sent = ""
         if self.fs.state == ACTIVE and (new_cmd or keepalive_due):

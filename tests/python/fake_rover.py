@@ -127,6 +127,7 @@ class FakeRover(threading.Thread):
         self.intervals: dict[int, float] = {}  # message id -> interval (s)
         self.next_send: dict[int, float] = {}
         self.streaming = True
+        self.nan_position = False
         self.lock = threading.Lock()
         self.received: list[Received] = []
         self.truth: list[tuple[float, float, float, float, float, float]] = []  # t,X,Y,yaw,v,offset
@@ -147,6 +148,10 @@ class FakeRover(threading.Thread):
     def stop_streaming(self) -> None:
         """Stop every telemetry stream (heartbeats go on): stale telemetry."""
         self.streaming = False
+
+    def send_nan_position(self) -> None:
+        """Report a NaN position from now on (a broken estimator)."""
+        self.nan_position = True
 
     def messages(self, kind: str) -> list[Received]:
         with self.lock:
@@ -283,7 +288,7 @@ class FakeRover(threading.Thread):
                 continue
             self.next_send[mid] = max(self.next_send.get(mid, now) + period, now)
             X, Y, yaw, v = float(self.x[0]), float(self.x[1]), float(self.x[4]), float(self.x[3])
-            north, east = Y, X
+            north, east = (math.nan, math.nan) if self.nan_position else (Y, X)
             yaw_ned = (math.pi / 2 - yaw + math.pi) % (2 * math.pi) - math.pi
             ms = int((now - self.t0) * 1000)
             if mid == MAV.MAVLINK_MSG_ID_VFR_HUD:

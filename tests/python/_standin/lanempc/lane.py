@@ -37,6 +37,8 @@ class SynthCamera:
         self.gx, self.gy, self.valid = _ground_map(config)
 
     def render(self, x, y, yaw):
+        if not all(math.isfinite(v) for v in (x, y, yaw)):
+            raise ValueError("render: pose must be finite")
         cy_, sy_ = math.cos(yaw), math.sin(yaw)
         wx = x + cy_ * self.gx - sy_ * self.gy
         wy = y + sy_ * self.gx + cy_ * self.gy

@@ -1,0 +1,477 @@
+"""examples/mavlink/drive.py against a fake ArduPilot Rover on loopback UDP.
+
+The fake Rover (tests/python/fake_rover.py) runs in a thread of this process and
+drive.py in a subprocess (so that SIGINT, SIGTERM and the exit paths are the real
+ones). The Rover integrates lanempc's kinematic bicycle with what it is commanded
+and records every message; the assertions are on what arrived.
+"""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import math
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from types import ModuleType
+from typing import Any, Callable, Optional
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+DRIVE = ROOT / "examples" / "mavlink" / "drive.py"
+RC_JSON = ROOT / "examples" / "mavlink" / "rc_config.json"
+STANDIN = HERE / "_standin"
+
+os.environ.setdefault("MAVLINK20", "1")
+
+
+def _load(name: str, path: Path, package_dir: Optional[Path] = None) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(
+        name, path, submodule_search_locations=None if package_dir is None else [str(package_dir)]
+    )
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _real_api() -> Optional[ModuleType]:
+    """The compiled lanempc if it has every name the bridge uses, else None."""
+    try:
+        import lanempc
+        from lanempc import lane, mpc, vehicle
+    except ImportError:
+        return None
+    names = [
+        (lane, "LanePipeline"), (lane, "PipelineConfig"), (lane, "SynthCamera"), (lane, "SynthConfig"),
+        (mpc, "Mpc"), (mpc, "MpcConfig"), (vehicle, "VehicleParams"), (vehicle, "VehicleState"),
+        (vehicle, "Path"), (vehicle, "KinematicBicycle"),
+    ]
+    return lanempc if all(hasattr(m, n) for m, n in names) else None
+
+
+LM = _real_api()
+if LM is None:
+    # Pre-merge: the lanempc Python API is not on this branch yet; use the stand-in.
+    LM = _load("lanempc_standin", STANDIN / "lanempc" / "__init__.py", STANDIN / "lanempc")
+    ENV = dict(os.environ, PYTHONPATH=str(STANDIN) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+else:
+    ENV = dict(os.environ)
+ENV["MAVLINK20"] = "1"
+
+drive = _load("drive_under_test", DRIVE)
+fake_rover = _load("fake_rover_under_test", HERE / "fake_rover.py")
+
+RC = json.loads(RC_JSON.read_text())
+FPS = 15.0
+WHEELBASE = float(LM.vehicle.VehicleParams.f1tenth().wheelbase)
+
+
+# --------------------------------------------------------------------------------------
+# helpers
+# --------------------------------------------------------------------------------------
+
+
+def free_udp_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = int(s.getsockname()[1])
+    s.close()
+    return port
+
+
+class Run:
+    """A fake Rover and a drive.py subprocess connected to it."""
+
+    def __init__(self, tmp_path: Path, args: list[str], **rover_kw: Any) -> None:
+        self.port = free_udp_port()
+        cfg = fake_rover.RoverConfig.from_rc_json(RC, **rover_kw)
+        self.rover = fake_rover.FakeRover(self.port, cfg, LM)
+        self.rover.start()
+        self.log = tmp_path / "drive.csv"
+        cmd = [
+            sys.executable, str(DRIVE), "--connect", f"udpin:127.0.0.1:{self.port}",
+            "--log", str(self.log), "--fps", str(FPS), *args,
+        ]
+        self.t_start = time.monotonic()
+        self.proc = subprocess.Popen(cmd, env=ENV, cwd=tmp_path, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+        self.returncode: Optional[int] = None
+        self.stderr = ""
+
+    def wait_for(self, pred: Callable[[], bool], timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if pred():
+                return
+            if self.proc.poll() is not None:
+                break
+            time.sleep(0.02)
+        self.finish(timeout=5)
+        raise AssertionError(f"condition not reached; drive.py stderr:\n{self.stderr}")
+
+    def finish(self, timeout: float = 30.0) -> int:
+        try:
+            _, self.stderr = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            _, self.stderr = self.proc.communicate()
+        time.sleep(0.1)  # let the last datagrams in
+        self.rover.stop()
+        assert self.rover.error is None, repr(self.rover.error)
+        self.returncode = self.proc.returncode
+        return self.returncode
+
+    def rows(self) -> list[dict[str, str]]:
+        with open(self.log, newline="") as f:
+            return list(csv.DictReader(f))
+
+    def overrides(self) -> list[Any]:
+        return self.rover.messages("RC_CHANNELS_OVERRIDE")
+
+    def targets(self) -> list[Any]:
+        return self.rover.messages("SET_ATTITUDE_TARGET")
+
+
+STEER_CH = RC["steering"]["channel"]
+THR_CH = RC["throttle"]["channel"]
+
+
+def classify(m: Any) -> str:
+    """D(rive), N(eutral: both trims), R(elease: all 0) for an override."""
+    f = m.fields
+    ch = [f[f"chan{i}_raw"] for i in range(1, 9)]
+    if all(c == 0 for c in ch):
+        return "R"
+    if ch[STEER_CH - 1] == RC["steering"]["trim"] and ch[THR_CH - 1] == RC["throttle"]["trim"]:
+        return "N"
+    return "D"
+
+
+def pattern(msgs: list[Any]) -> str:
+    return "".join(classify(m) for m in msgs)
+
+
+def assert_common(run: Run) -> None:
+    """What every run must show: MAVLink from system 255 only, targeted at the
+    vehicle, GCS heartbeats at 1 Hz, message intervals requested and ACKed."""
+    r = run.rover
+    with r.lock:
+        got = list(r.received)
+    assert got, "nothing arrived"
+    assert {m.src_system for m in got} == {255}
+    hbs = [m for m in got if m.kind == "HEARTBEAT"]
+    assert all(m.fields["type"] == 6 for m in hbs)  # MAV_TYPE_GCS
+    gaps = np.diff([m.t for m in hbs])
+    assert len(hbs) >= 3
+    # 1 Hz: every gap after the first (the waiting loop hands over to the thread) ~ 1 s.
+    assert np.all(np.abs(gaps[1:] - 1.0) < 0.25), gaps
+    span = hbs[-1].t - hbs[0].t
+    assert abs((len(hbs) - 1) / span - 1.0) < 0.1
+    cmds = [m for m in got if m.kind == "COMMAND_LONG" and m.fields["command"] == 511]
+    requested = {int(m.fields["param1"]) for m in cmds}
+    assert {74, 30} <= requested  # VFR_HUD, ATTITUDE
+    for m in cmds:
+        assert m.fields["param2"] == pytest.approx(1e6 / 50.0)
+    for m in got:
+        if "target_system" in m.fields and m.kind != "HEARTBEAT":
+            assert m.fields["target_system"] == 1
+
+
+def command_rate(msgs: list[Any]) -> float:
+    t = [m.t for m in msgs]
+    return (len(t) - 1) / (t[-1] - t[0])
+
+
+def write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
+    import cv2
+
+    h, w = frames[0].shape[:2]
+    out = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (w, h))
+    assert out.isOpened()
+    for f in frames:
+        out.write(np.ascontiguousarray(f))
+    out.release()
+    cap = cv2.VideoCapture(str(path))
+    assert cap.isOpened() and int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == len(frames)
+    cap.release()
+
+
+def straight_road_frame(x: float, y: float, yaw: float) -> np.ndarray:
+    """A synthetic f1tenth frame of the straight road (centre line Y = 0)."""
+    cam = LM.lane.SynthCamera(LM.lane.SynthConfig.f1tenth(), road="straight")
+    return np.asarray(cam.render(x, y, yaw))
+
+
+# --------------------------------------------------------------------------------------
+# pure functions
+# --------------------------------------------------------------------------------------
+
+
+def test_ned_to_enu_matches_the_frame_definitions() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        north, east = rng.uniform(-50, 50, 2)
+        yaw_ned = rng.uniform(-math.pi, math.pi)
+        x, y, yaw = drive.ned_to_enu_pose(north, east, yaw_ned)
+        assert (x, y) == (east, north)
+        # Driving 1 m forward: in NED the step is (cos, sin)(yaw_ned) in (north, east);
+        # in ENU it is (cos, sin)(yaw) in (X east, Y north). Same displacement.
+        assert math.cos(yaw) == pytest.approx(math.sin(yaw_ned), abs=1e-12)
+        assert math.sin(yaw) == pytest.approx(math.cos(yaw_ned), abs=1e-12)
+        back = drive.enu_to_ned_pose(x, y, yaw)
+        assert back[:2] == (north, east)
+        assert drive.wrap_angle(back[2] - yaw_ned) == pytest.approx(0.0, abs=1e-12)
+    assert drive.ned_to_enu_pose(0, 0, 0.0)[2] == pytest.approx(math.pi / 2)  # north
+    assert drive.ned_to_enu_pose(0, 0, math.pi / 2)[2] == pytest.approx(0.0)  # east
+
+
+def test_yaw_rate_signs() -> None:
+    # ATTITUDE.yawspeed > 0 turns the NED yaw clockwise; the ENU yaw of the same
+    # motion decreases, i.e. the left-positive rate is negative.
+    w, dt = 0.7, 1e-6
+    yaw0 = drive.ned_to_enu_pose(0, 0, 0.3)[2]
+    yaw1 = drive.ned_to_enu_pose(0, 0, 0.3 + w * dt)[2]
+    assert drive.ned_yaw_rate_to_left(w) == pytest.approx((yaw1 - yaw0) / dt, rel=1e-6)
+    assert drive.left_yaw_rate_to_ned(drive.ned_yaw_rate_to_left(w)) == w
+    # Kinematic bicycle: left steering -> left (positive) yaw rate v tan(d) / L.
+    assert drive.bicycle_yaw_rate(2.0, 0.1, 0.33) == pytest.approx(2.0 * math.tan(0.1) / 0.33)
+    assert drive.speed_to_thrust(1.0, 2.0) == 0.5
+    assert drive.speed_to_thrust(5.0, 2.0) == 1.0
+    with pytest.raises(ValueError):
+        drive.speed_to_thrust(1.0, 0.0)
+
+
+def test_pwm_mapping() -> None:
+    c = drive.ChannelMap(channel=1, min=1000, trim=1400, max=2000)
+    assert (c.to_pwm(-1), c.to_pwm(0), c.to_pwm(1)) == (1000, 1400, 2000)
+    assert c.to_pwm(0.5) == 1700 and c.to_pwm(-0.5) == 1200  # asymmetric halves
+    assert c.to_pwm(7.0) == 2000 and c.to_pwm(math.nan) == 1400
+    r = drive.ChannelMap(channel=1, min=1000, trim=1400, max=2000, reversed=True)
+    for u in np.linspace(-1, 1, 21):
+        assert r.to_pwm(u) == c.to_pwm(-u)
+        assert c.from_pwm(c.to_pwm(u)) == pytest.approx(u, abs=2e-3)
+    rc = drive.RcConfig.from_dict(RC)
+    # ArduPilot steering: PWM above trim steers right; our steering is left positive.
+    assert rc.steer_pwm(rc.max_steer) == RC["steering"]["min"]
+    assert rc.steer_pwm(-rc.max_steer) == RC["steering"]["max"]
+    assert rc.steer_pwm(0.0) == RC["steering"]["trim"]
+    assert rc.throttle_pwm(-1.0) == RC["throttle"]["trim"]  # no reverse
+    assert rc.throttle_pwm(rc.max_speed) == RC["throttle"]["max"]
+    ch = rc.channels(1234, 1567)
+    assert ch[STEER_CH - 1] == 1234 and ch[THR_CH - 1] == 1567
+    assert [v for i, v in enumerate(ch) if i not in (STEER_CH - 1, THR_CH - 1)] == [65535] * 6
+
+
+@pytest.mark.parametrize(
+    "patch, match",
+    [
+        ({"steering": {"channel": 9}}, "channel"),
+        ({"throttle": {"channel": 1}}, "different channels"),
+        ({"steering": {"min": 1600}}, "min < trim < max"),
+        ({"steering": {"max": 2500}}, r"\[800, 2200\]"),
+        ({"max_steer": 0.0}, "max_steer"),
+        ({"bogus": 1}, "unknown keys"),
+        ({"throttle": {"trims": 1500}}, "unknown keys"),
+    ],
+)
+def test_rc_config_rejects_bad_files(patch: dict[str, Any], match: str) -> None:
+    d = json.loads(json.dumps(RC))
+    for k, v in patch.items():
+        if isinstance(v, dict):
+            d[k] = {**d[k], **v}
+        else:
+            d[k] = v
+    with pytest.raises(ValueError, match=match):
+        drive.RcConfig.from_dict(d)
+
+
+def test_failsafe_state_machine() -> None:
+    fs = drive.Failsafe(neutral_s=0.5, recover_frames=3, no_recover=False)
+    assert fs.update(0.0, "no_frames_yet", None) == "" and fs.state == drive.IDLE
+    assert [fs.update(0.1 * i, "", True) for i in range(1, 4)] == ["", "", "engage"]
+    assert fs.state == drive.ACTIVE
+    assert fs.update(1.0, "", False) == ""  # a lost frame alone does not trip it
+    assert fs.update(1.1, "lanes_lost", False) == "failsafe" and fs.state == drive.NEUTRAL
+    assert fs.update(1.5, "", True) == "" and fs.state == drive.NEUTRAL  # neutral lasts 0.5 s
+    assert fs.update(1.6, "", True) == "release" and fs.state == drive.RELEASED
+    assert fs.update(1.7, "", True) == ""
+    assert fs.update(1.8, "telemetry_stale", True) == ""  # a trigger resets the count
+    assert [fs.update(1.9 + 0.1 * i, "", True) for i in range(3)] == ["", "", "engage"]
+    latched = drive.Failsafe(neutral_s=0.0, recover_frames=1, no_recover=True)
+    latched.update(0.0, "", True)
+    latched.update(0.1, "x", True)
+    latched.update(0.2, "", True)
+    assert latched.state == drive.RELEASED
+    assert latched.update(0.3, "", True) == "" and latched.state == drive.RELEASED
+
+
+def test_help_documents_every_option() -> None:
+    out = subprocess.run([sys.executable, str(DRIVE), "--help"], env=ENV, capture_output=True,
+                         text=True, timeout=30)
+    assert out.returncode == 0, out.stderr
+    text = " ".join(out.stdout.split())
+    for action in drive.build_parser()._actions:
+        for opt in action.option_strings:
+            assert opt in text
+        assert action.help and len(action.help) > 10, action.option_strings
+    for unit in ("(Hz)", "(s)", "(m/s)", "(rad)", "(m)"):
+        assert unit in text
+
+
+# --------------------------------------------------------------------------------------
+# against the fake Rover
+# --------------------------------------------------------------------------------------
+
+
+def test_rc_synth_stays_in_lane_and_releases_on_exit(tmp_path: Path) -> None:
+    run = Run(tmp_path, ["--mode", "rc", "--source", "synth", "--duration", "6", "--speed", "1.0"],
+              start=(0.0, 0.15, 0.0))
+    assert run.finish() == 0, run.stderr
+    assert_common(run)
+    assert 32 in {int(m.fields["param1"]) for m in run.rover.messages("COMMAND_LONG")}
+    msgs = run.overrides()
+    pat = pattern(msgs)
+    assert re.fullmatch(r"D{40,}N+R+", pat), pat
+    drives = [m for m in msgs if classify(m) == "D"]
+    for m in drives:
+        for ch, key in ((STEER_CH, "steering"), (THR_CH, "throttle")):
+            assert RC[key]["min"] <= m.fields[f"chan{ch}_raw"] <= RC[key]["max"]
+    assert 0.7 * FPS <= command_rate(drives) <= 1.1 * FPS
+    # Starting 0.15 m left of the centre the car steers right at first (PWM > trim).
+    assert drives[0].fields[f"chan{STEER_CH}_raw"] > RC["steering"]["trim"]
+    truth = np.array(run.rover.truth)
+    moving = truth[truth[:, 4] > 0.3]
+    assert moving[-1, 1] - moving[0, 1] > 2.5  # drove along the road (X east)
+    assert np.max(np.abs(moving[:, 5])) < 0.2  # never near the lines (0.4 m)
+    last_s = truth[truth[:, 0] > truth[-1, 0] - 1.0]
+    assert np.max(np.abs(last_s[:, 5])) < 0.06
+    rows = run.rows()
+    assert set(rows[0]) == set(drive.LOG_FIELDS)
+    assert rows[-1]["sent"] == "release" and rows[-1]["failsafe_reason"] == "duration"
+    logged = [r for r in rows if r["sent"] == "drive"]
+    assert len(logged) == len(drives)
+    assert [int(r["pwm_steer_us"]) for r in logged] == [m.fields[f"chan{STEER_CH}_raw"] for m in drives]
+
+
+def test_lanes_lost_in_a_video_file_neutral_then_release(tmp_path: Path) -> None:
+    lanes = straight_road_frame(0.0, 0.0, 0.0)
+    blank = np.full_like(lanes, 80)
+    video = tmp_path / "road.avi"
+    n_lanes, n_blank = 45, 30
+    write_video(video, [lanes] * n_lanes + [blank] * n_blank, FPS)
+    run = Run(tmp_path, ["--mode", "rc", "--source", "camera", "--camera", str(video),
+                         "--lost-frames", "5", "--neutral-s", "0.5", "--recover-frames", "3"])
+    assert run.finish() == 0, run.stderr
+    assert_common(run)
+    msgs = run.overrides()
+    pat = pattern(msgs)
+    assert re.fullmatch(r"D{20,}N+R+", pat), pat
+    first_n = pat.index("N")
+    first_r = pat.index("R")
+    assert 0.4 <= msgs[first_r].t - msgs[first_n].t <= 0.8  # --neutral-s 0.5
+    rows = run.rows()
+    framed = [r for r in rows if r["frame"] != ""]
+    lost = [int(r["frame"]) for r in framed if r["lane_status"] == "lost"]
+    assert lost and min(lost) >= n_lanes - 2  # MJPG keeps the lanes detectable
+    neutral = [r for r in rows if r["sent"] == "neutral"]
+    assert neutral[0]["failsafe_reason"] == "lanes_lost"
+    assert int(neutral[0]["lost_frames"]) == 5
+    assert rows[-1]["failsafe_reason"] == "end_of_video"
+
+
+def test_stale_telemetry_neutral_then_release(tmp_path: Path) -> None:
+    run = Run(tmp_path, ["--mode", "rc", "--source", "synth", "--duration", "6", "--stale-s", "0.5"])
+    run.wait_for(lambda: pattern(run.overrides()).count("D") >= 15, timeout=20)
+    t_stop = time.monotonic()
+    run.rover.stop_streaming()
+    assert run.finish() == 0, run.stderr
+    assert_common(run)
+    msgs = run.overrides()
+    pat = pattern(msgs)
+    assert re.fullmatch(r"D+N+R+", pat), pat
+    t_n = msgs[pat.index("N")].t
+    assert 0.45 <= t_n - t_stop <= 1.0
+    rows = run.rows()
+    assert [r for r in rows if r["sent"] == "neutral"][0]["failsafe_reason"] == "telemetry_stale"
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_releases_the_overrides(tmp_path: Path, sig: int, code: int) -> None:
+    run = Run(tmp_path, ["--mode", "rc", "--source", "synth", "--neutral-s", "0.2"])
+    run.wait_for(lambda: pattern(run.overrides()).count("D") >= 10, timeout=20)
+    run.proc.send_signal(sig)
+    assert run.finish(timeout=10) == code, run.stderr
+    pat = pattern(run.overrides())
+    assert re.fullmatch(r"D+N*R+", pat), pat
+    assert run.rows()[-1]["failsafe_reason"] == ("sigint" if sig == signal.SIGINT else "sigterm")
+
+
+def test_exception_neutral_then_release(tmp_path: Path) -> None:
+    # A NaN position makes the synthetic camera raise inside drive.py.
+    run = Run(tmp_path, ["--mode", "rc", "--source", "synth", "--duration", "20"])
+    run.wait_for(lambda: pattern(run.overrides()).count("D") >= 10, timeout=20)
+    run.rover.send_nan_position()
+    assert run.finish() == 1, run.stderr
+    pat = pattern(run.overrides())
+    assert re.fullmatch(r"D+N+R+", pat), pat
+    assert "Traceback" in run.stderr
+    assert run.rows()[-1]["failsafe_reason"].startswith("exception")
+
+
+def test_guided_synth_yaw_rate_and_speed(tmp_path: Path) -> None:
+    run = Run(tmp_path, ["--mode", "guided", "--source", "synth", "--duration", "5", "--speed", "1.0",
+                         "--wp-speed", "2.0"], start=(0.0, 0.15, 0.0), wp_speed=2.0)
+    assert run.finish() == 0, run.stderr
+    assert_common(run)
+    modes = [m for m in run.rover.messages("COMMAND_LONG") if m.fields["command"] == 176]
+    assert modes and modes[0].fields["param2"] == 15  # ArduPilot Rover GUIDED
+    tg = run.targets()
+    assert all(m.fields["type_mask"] == 163 for m in tg)
+    rows = [r for r in run.rows() if r["sent"] in ("drive", "keepalive")]
+    drives = tg[: len(rows)]
+    assert len(drives) == len(rows) and len(rows) > 30
+    assert 0.7 * FPS <= command_rate(drives) <= 1.2 * FPS
+    for m, r in zip(drives, rows):
+        v, steer = float(r["speed_cmd_mps"]), float(r["steer_cmd_rad"])
+        assert m.fields["thrust"] == pytest.approx(v / 2.0, abs=1e-6)
+        # FRD body yaw rate: positive turns right; left steering -> negative.
+        assert m.fields["body_yaw_rate"] == pytest.approx(-v * math.tan(steer) / WHEELBASE, abs=1e-5)
+    assert drives[0].fields["body_yaw_rate"] > 0  # left of the centre: turn right
+    rest = tg[len(rows):]
+    assert rest and all(m.fields["thrust"] == 0 and m.fields["body_yaw_rate"] == 0 for m in rest)
+    truth = np.array(run.rover.truth)
+    moving = truth[truth[:, 4] > 0.3]
+    assert moving[-1, 1] - moving[0, 1] > 1.5
+    assert np.max(np.abs(moving[:, 5])) < 0.2
+    assert abs(truth[-1, 5]) < 0.08
+
+
+def test_guided_resends_at_1hz_when_frames_stall(tmp_path: Path) -> None:
+    lanes = straight_road_frame(0.0, 0.0, 0.0)
+    video = tmp_path / "slow.avi"
+    write_video(video, [lanes] * 6, 1.0)
+    # 0.7 frames per second: frames far apart, commands must keep coming.
+    args = ["--mode", "guided", "--source", "camera", "--camera", str(video), "--fps", "0.7",
+            "--frame-timeout-s", "3", "--recover-frames", "1", "--keepalive-hz", "2"]
+    run = Run(tmp_path, args)
+    run.wait_for(lambda: len(run.targets()) >= 8, timeout=25)
+    run.proc.send_signal(signal.SIGINT)
+    assert run.finish(timeout=10) == 130, run.stderr
+    rows = run.rows()
+    sent = [r["sent"] for r in rows if r["sent"] in ("drive", "keepalive")]
+    assert "keepalive" in sent and sent.count("keepalive") > sent.count("drive")
+    tg = run.targets()
+    gaps = np.diff([m.t for m in tg])
+    assert np.max(gaps) < 1.0  # >= 1 Hz
