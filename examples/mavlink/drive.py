@@ -932,7 +932,7 @@ class Driver:
             while time.monotonic() < end:
                 row = self.send_neutral()
                 self._log_event("neutral", reason, row)
-                time.sleep(1.0 / max(self.args.fps, 1.0))
+                time.sleep(min(0.1, 1.0 / self.args.fps))
         self.fs.state, self.fs.reason = RELEASED, reason
         if self.rc is not None:
             row = self.send_release()
