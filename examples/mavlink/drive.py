@@ -577,21 +577,26 @@ def parse_road(spec: str) -> tuple[str, float]:
         return "straight", 0.0
     if spec.startswith("arc:"):
         r = float(spec[4:])
-        if not (math.isfinite(r) and abs(r) > 0.5):
-            raise ValueError(f"--synth-road arc:R needs |R| > 0.5 m, got {r}")
+        if not (math.isfinite(r) and 1.0 <= abs(r) <= 1e4):
+            raise ValueError(f"--synth-road arc:R needs 1 m <= |R| <= 10 km, got {r}")
         return "arc", r
     raise ValueError(f"--synth-road must be 'straight' or 'arc:R', got {spec!r}")
 
 
 def make_synth_camera(args: argparse.Namespace) -> Any:
-    """``lanempc.lane.SynthCamera`` rendering the ``--synth-road`` road."""
+    """``lanempc.lane.SynthCamera`` rendering the ``--synth-road`` road (world frame
+    X east, Y north, m) with the ``--synth-preset`` camera."""
     from lanempc import lane
 
     kind, radius = parse_road(args.synth_road)
     cfg = getattr(lane.SynthConfig, args.synth_preset)()
     if kind == "straight":
-        return lane.SynthCamera(cfg, road="straight")
-    return lane.SynthCamera(cfg, road="arc", radius=radius)
+        cfg.road, cfg.road_start, cfg.road_end = "straight", -5.0, 500.0
+    else:
+        # Nearly a full circle (no overlap), starting 2 m behind the origin.
+        cfg.road, cfg.radius = "curve", radius
+        cfg.road_start, cfg.road_end = -2.0, 2.0 * math.pi * abs(radius) - 2.5
+    return lane.SynthCamera(cfg)
 
 
 def render_synth(camera: Any, x: float, y: float, yaw: float) -> np.ndarray:
@@ -1027,7 +1032,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="synthetic road in the local frame (X east, Y north): 'straight' (centre line "
                         "Y = 0 along +X) or 'arc:R' (through the origin heading +X, radius R m, "
                         "positive = turning left)")
-    g.add_argument("--synth-preset", default="f1tenth",
+    g.add_argument("--synth-preset", default="f1tenth_default",
                    help="lanempc.lane.SynthConfig preset of the synthetic camera")
 
     g = p.add_argument_group("lane keeping")

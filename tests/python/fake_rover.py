@@ -187,7 +187,9 @@ class FakeRover(threading.Thread):
                     self.mode,
                     MAV.MAV_STATE_ACTIVE,
                 )
-                next_hb += 1.0
+                # 1 Hz as ArduPilot; 10 Hz until the GCS is heard, so that a bridge
+                # that starts listening late connects without waiting a second.
+                next_hb = now + (1.0 if self.received else 0.1)
             while True:
                 msg = self.conn.recv_match(blocking=False)
                 if msg is None:

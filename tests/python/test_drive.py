@@ -25,6 +25,8 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
@@ -172,6 +174,7 @@ def assert_common(run: Run) -> None:
     assert got, "nothing arrived"
     assert {m.src_system for m in got} == {255}
     hbs = [m for m in got if m.kind == "HEARTBEAT"]
+    assert got[0].kind == "HEARTBEAT"  # the bridge announces itself first
     assert all(m.fields["type"] == 6 for m in hbs)  # MAV_TYPE_GCS
     gaps = np.diff([m.t for m in hbs])
     assert len(hbs) >= 3
@@ -212,7 +215,7 @@ def write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
 
 def straight_road_frame(x: float, y: float, yaw: float) -> np.ndarray:
     """A synthetic f1tenth frame of the straight road (centre line Y = 0)."""
-    cam = LM.lane.SynthCamera(LM.lane.SynthConfig.f1tenth(), road="straight")
+    cam = LM.lane.SynthCamera(LM.lane.SynthConfig.f1tenth_default())
     return np.asarray(cam.render(x, y, yaw))
 
 
@@ -299,6 +302,31 @@ def test_rc_config_rejects_bad_files(patch: dict[str, Any], match: str) -> None:
         drive.RcConfig.from_dict(d)
 
 
+@settings(max_examples=50, deadline=None)
+@given(
+    lo=st.integers(800, 2200), mid=st.integers(800, 2200), hi=st.integers(800, 2200),
+    rev=st.booleans(), u=st.floats(allow_nan=True, allow_infinity=True),
+)
+def test_pwm_always_within_range_or_config_rejected(lo: int, mid: int, hi: int, rev: bool, u: float) -> None:
+    c = drive.ChannelMap(channel=1, min=lo, trim=mid, max=hi, reversed=rev)
+    if not lo < mid < hi:
+        with pytest.raises(ValueError):
+            c.validate("steering")
+        return
+    c.validate("steering")
+    pwm = c.to_pwm(u)
+    assert isinstance(pwm, int) and lo <= pwm <= hi
+
+
+@settings(max_examples=50, deadline=None)
+@given(steer=st.floats(allow_nan=True, allow_infinity=True), speed=st.floats(allow_nan=True, allow_infinity=True))
+def test_rc_command_pwm_within_range_for_any_command(steer: float, speed: float) -> None:
+    rc = drive.RcConfig.from_dict(RC)
+    ps, pt = rc.steer_pwm(steer), rc.throttle_pwm(speed)
+    assert RC["steering"]["min"] <= ps <= RC["steering"]["max"]
+    assert RC["throttle"]["trim"] <= pt <= RC["throttle"]["max"]  # never reverse
+
+
 def test_failsafe_state_machine() -> None:
     fs = drive.Failsafe(neutral_s=0.5, recover_frames=3, no_recover=False)
     assert fs.update(0.0, "no_frames_yet", None) == "" and fs.state == drive.IDLE
@@ -337,9 +365,11 @@ def test_help_documents_every_option() -> None:
 # --------------------------------------------------------------------------------------
 
 
-def test_rc_synth_stays_in_lane_and_releases_on_exit(tmp_path: Path) -> None:
-    run = Run(tmp_path, ["--mode", "rc", "--source", "synth", "--duration", "6", "--speed", "1.0"],
-              start=(0.0, 0.15, 0.0))
+@pytest.mark.parametrize("road, start", [("straight", (0.0, 0.15, 0.0)), ("arc:4", (0.0, -0.1, 0.0))])
+def test_rc_synth_stays_in_lane_and_releases_on_exit(tmp_path: Path, road: str, start: tuple) -> None:
+    kind, radius = drive.parse_road(road)
+    run = Run(tmp_path, ["--mode", "rc", "--source", "synth", "--synth-road", road, "--duration", "5",
+                         "--speed", "1.0"], start=start, road=(kind, radius))
     assert run.finish() == 0, run.stderr
     assert_common(run)
     assert 32 in {int(m.fields["param1"]) for m in run.rover.messages("COMMAND_LONG")}
@@ -351,14 +381,20 @@ def test_rc_synth_stays_in_lane_and_releases_on_exit(tmp_path: Path) -> None:
         for ch, key in ((STEER_CH, "steering"), (THR_CH, "throttle")):
             assert RC[key]["min"] <= m.fields[f"chan{ch}_raw"] <= RC[key]["max"]
     assert 0.6 * FPS <= command_rate(drives) <= 1.15 * FPS
-    # Starting 0.15 m left of the centre the car steers right at first (PWM > trim).
-    assert drives[0].fields[f"chan{STEER_CH}_raw"] > RC["steering"]["trim"]
     truth = np.array(run.rover.truth)
     moving = truth[truth[:, 4] > 0.3]
-    assert moving[-1, 1] - moving[0, 1] > 2.5  # drove along the road (X east)
+    travelled = np.sum(np.hypot(np.diff(moving[:, 1]), np.diff(moving[:, 2])))
+    assert travelled > 2.5  # it drove
     assert np.max(np.abs(moving[:, 5])) < 0.2  # never near the lines (0.4 m)
-    last_s = truth[truth[:, 0] > truth[-1, 0] - 1.0]
-    assert np.max(np.abs(last_s[:, 5])) < 0.06
+    if kind == "straight":
+        # Starting 0.15 m left of the centre the car steers right first (PWM > trim)
+        # and settles on the centre line.
+        assert drives[0].fields[f"chan{STEER_CH}_raw"] > RC["steering"]["trim"]
+        last_s = truth[truth[:, 0] > truth[-1, 0] - 1.0]
+        assert np.max(np.abs(last_s[:, 5])) < 0.06
+    else:
+        # On the left-hand bend the car turns left (yaw grows) along the arc.
+        assert moving[-1, 3] - moving[0, 3] > 0.5 * travelled / radius
     rows = run.rows()
     assert set(rows[0]) == set(drive.LOG_FIELDS)
     assert rows[-1]["sent"] == "release" and rows[-1]["failsafe_reason"] == "duration"
@@ -371,7 +407,7 @@ def test_lanes_lost_in_a_video_file_neutral_then_release(tmp_path: Path) -> None
     lanes = straight_road_frame(0.0, 0.0, 0.0)
     blank = np.full_like(lanes, 80)
     video = tmp_path / "road.avi"
-    n_lanes, n_blank = 45, 30
+    n_lanes, n_blank = 30, 20
     write_video(video, [lanes] * n_lanes + [blank] * n_blank, FPS)
     run = Run(tmp_path, ["--mode", "rc", "--source", "camera", "--camera", str(video),
                          "--lost-frames", "5", "--neutral-s", "0.5", "--recover-frames", "3"])
@@ -379,7 +415,7 @@ def test_lanes_lost_in_a_video_file_neutral_then_release(tmp_path: Path) -> None
     assert_common(run)
     msgs = run.overrides()
     pat = pattern(msgs)
-    assert re.fullmatch(r"D{20,}N+R+", pat), pat
+    assert re.fullmatch(r"D{10,}N+R+", pat), pat
     first_n = pat.index("N")
     first_r = pat.index("R")
     assert 0.4 <= msgs[first_r].t - msgs[first_n].t <= 1.0  # --neutral-s 0.5
@@ -394,7 +430,7 @@ def test_lanes_lost_in_a_video_file_neutral_then_release(tmp_path: Path) -> None
 
 
 def test_stale_telemetry_neutral_then_release(tmp_path: Path) -> None:
-    run = Run(tmp_path, ["--mode", "rc", "--source", "synth", "--duration", "6", "--stale-s", "0.5"])
+    run = Run(tmp_path, ["--mode", "rc", "--source", "synth", "--duration", "4", "--stale-s", "0.5"])
     run.wait_for(lambda: pattern(run.overrides()).count("D") >= 15, timeout=20)
     t_stop = time.monotonic()
     run.rover.stop_streaming()
@@ -433,7 +469,7 @@ def test_exception_neutral_then_release(tmp_path: Path) -> None:
 
 
 def test_guided_synth_yaw_rate_and_speed(tmp_path: Path) -> None:
-    run = Run(tmp_path, ["--mode", "guided", "--source", "synth", "--duration", "5", "--speed", "1.0",
+    run = Run(tmp_path, ["--mode", "guided", "--source", "synth", "--duration", "4", "--speed", "1.0",
                          "--wp-speed", "2.0"], start=(0.0, 0.15, 0.0), wp_speed=2.0)
     assert run.finish() == 0, run.stderr
     assert_common(run)

@@ -13,9 +13,10 @@ class SynthConfig:
     def __init__(self):
         self.w, self.h, self.f, self.cx, self.cy = 640, 480, 380.0, 320.0, 240.0
         self.height, self.pitch, self.mount_x = 0.15, math.radians(20.0), 0.10
+        self.road, self.radius, self.road_start, self.road_end = "straight", 20.0, -5.0, 100.0
 
     @staticmethod
-    def f1tenth():
+    def f1tenth_default():
         return SynthConfig()
 
 
@@ -32,8 +33,9 @@ def _ground_map(c):
 
 
 class SynthCamera:
-    def __init__(self, config, road="straight", radius=0.0):
-        self.c, self.road, self.radius = config, road, radius
+    def __init__(self, config=None):
+        config = config or SynthConfig()
+        self.c, self.road, self.radius = config, config.road, config.radius
         self.gx, self.gy, self.valid = _ground_map(config)
 
     def render(self, x, y, yaw):
