@@ -356,12 +356,13 @@ class Link:
                 MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID, 0, 0, MAV.MAV_STATE_ACTIVE
             )
 
-    def wait_vehicle(self, timeout: float) -> bool:
-        """Wait (s) for the vehicle's heartbeat, sending GCS heartbeats at 1 Hz
-        meanwhile (so that a ``udpout:`` vehicle learns where to send)."""
+    def wait_vehicle(self, timeout: float, stop: Callable[[], bool] = lambda: False) -> bool:
+        """Wait (s) for an autopilot's heartbeat, sending GCS heartbeats at 1 Hz
+        meanwhile (so that a ``udpout:`` vehicle learns where to send); gives up
+        early when ``stop()`` turns true (a signal)."""
         deadline = time.monotonic() + timeout
         next_hb = 0.0
-        while time.monotonic() < deadline:
+        while time.monotonic() < deadline and not stop():
             if time.monotonic() >= next_hb:
                 try:
                     self.heartbeat()
@@ -372,7 +373,11 @@ class Link:
             if msg is None:
                 continue
             self.telemetry.handle(msg)
-            if msg.get_type() == "HEARTBEAT" and msg.type != MAV.MAV_TYPE_GCS:
+            if (
+                msg.get_type() == "HEARTBEAT"
+                and msg.type != MAV.MAV_TYPE_GCS
+                and msg.autopilot != MAV.MAV_AUTOPILOT_INVALID
+            ):
                 self.target_system = msg.get_srcSystem()
                 self.target_component = msg.get_srcComponent()
                 self.vehicle_type = int(msg.type)
@@ -1060,7 +1065,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--no-recover", action="store_true", help="stay released after a fail safe")
 
     g = p.add_argument_group("run")
-    g.add_argument("--duration", type=float, default=None, help="stop after this long (s; default: until Ctrl-C)")
+    g.add_argument("--duration", type=float, default=None,
+                   help="stop this long after connecting (s; default: until Ctrl-C, SIGTERM or the end of a video file)")
     g.add_argument("--log", default=None,
                    help="CSV log of every cycle (default: drive-YYYYmmdd-HHMMSS.csv in the working directory)")
     g.add_argument("--quiet", action="store_true", help="no status lines on stderr")
@@ -1109,9 +1115,11 @@ def main(argv: Optional[list[str]] = None) -> int:
 
     link = Link(args.connect, args.baud, args.source_system, args.source_component)
     say(f"waiting for the vehicle on {args.connect} ...")
-    if not link.wait_vehicle(args.heartbeat_timeout):
+    if not link.wait_vehicle(args.heartbeat_timeout, lambda: bool(stop["reason"])):
         say("no vehicle heartbeat")
         link.close()
+        if stop["reason"]:
+            return EXIT_SIGINT if stop["reason"] == "sigint" else EXIT_SIGTERM
         return EXIT_NO_VEHICLE
     say(f"vehicle sysid {link.target_system} compid {link.target_component} type {link.vehicle_type}")
     link.start()

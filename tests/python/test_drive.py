@@ -403,22 +403,17 @@ def test_rc_synth_stays_in_lane_and_releases_on_exit(tmp_path: Path, road: str, 
     assert [int(r["pwm_steer_us"]) for r in logged] == [m.fields[f"chan{STEER_CH}_raw"] for m in drives]
 
 
-def test_lanes_lost_in_a_video_file_neutral_then_release(tmp_path: Path) -> None:
+@pytest.mark.parametrize("mode", ["rc", "guided"])
+def test_lanes_lost_in_a_video_file_neutral_then_release(tmp_path: Path, mode: str) -> None:
     lanes = straight_road_frame(0.0, 0.0, 0.0)
     blank = np.full_like(lanes, 80)
     video = tmp_path / "road.avi"
     n_lanes, n_blank = 30, 20
     write_video(video, [lanes] * n_lanes + [blank] * n_blank, FPS)
-    run = Run(tmp_path, ["--mode", "rc", "--source", "camera", "--camera", str(video),
+    run = Run(tmp_path, ["--mode", mode, "--source", "camera", "--camera", str(video),
                          "--lost-frames", "5", "--neutral-s", "0.5", "--recover-frames", "3"])
     assert run.finish() == 0, run.stderr
     assert_common(run)
-    msgs = run.overrides()
-    pat = pattern(msgs)
-    assert re.fullmatch(r"D{10,}N+R+", pat), pat
-    first_n = pat.index("N")
-    first_r = pat.index("R")
-    assert 0.4 <= msgs[first_r].t - msgs[first_n].t <= 1.0  # --neutral-s 0.5
     rows = run.rows()
     framed = [r for r in rows if r["frame"] != ""]
     lost = [int(r["frame"]) for r in framed if r["lane_status"] == "lost"]
@@ -427,6 +422,25 @@ def test_lanes_lost_in_a_video_file_neutral_then_release(tmp_path: Path) -> None
     assert neutral[0]["failsafe_reason"] == "lanes_lost"
     assert int(neutral[0]["lost_frames"]) == 5
     assert rows[-1]["failsafe_reason"] == "end_of_video"
+    if mode == "rc":
+        msgs = run.overrides()
+        pat = pattern(msgs)
+        assert re.fullmatch(r"D{10,}N+R+", pat), pat
+        first_n, first_r = pat.index("N"), pat.index("R")
+        assert 0.4 <= msgs[first_r].t - msgs[first_n].t <= 1.0  # --neutral-s 0.5
+        assert not run.targets()
+        return
+    # GUIDED: targets while driving, then zero speed and zero yaw rate for
+    # --neutral-s, then nothing until the exit's zero targets.
+    assert not run.overrides()
+    tg = run.targets()
+    zero = [m.fields["thrust"] == 0 and m.fields["body_yaw_rate"] == 0 for m in tg]
+    pat = "".join("Z" if z else "D" for z in zero)
+    assert re.fullmatch(r"D{10,}Z+", pat), pat
+    z = [m.t for m, is_zero in zip(tg, zero) if is_zero]
+    gaps = np.diff(z)
+    assert 0.3 <= z[int(np.argmax(gaps))] - z[0] <= 1.0  # the neutral phase
+    assert np.max(gaps) > 0.5  # then silence (released) before the exit's targets
 
 
 def test_stale_telemetry_neutral_then_release(tmp_path: Path) -> None:
@@ -469,12 +483,14 @@ def test_exception_neutral_then_release(tmp_path: Path) -> None:
 
 
 def test_guided_synth_yaw_rate_and_speed(tmp_path: Path) -> None:
+    # WP_SPEED read from the vehicle (2.5), not the --wp-speed default (2.0).
     run = Run(tmp_path, ["--mode", "guided", "--source", "synth", "--duration", "4", "--speed", "1.0",
-                         "--wp-speed", "2.0"], start=(0.0, 0.15, 0.0), wp_speed=2.0)
+                         "--read-wp-speed", "--failsafe-hold"], start=(0.0, 0.15, 0.0), wp_speed=2.5)
     assert run.finish() == 0, run.stderr
     assert_common(run)
-    modes = [m for m in run.rover.messages("COMMAND_LONG") if m.fields["command"] == 176]
-    assert modes and modes[0].fields["param2"] == 15  # ArduPilot Rover GUIDED
+    modes = [m.fields["param2"] for m in run.rover.messages("COMMAND_LONG") if m.fields["command"] == 176]
+    assert modes == [15, 4]  # ArduPilot Rover GUIDED at the start, HOLD at the exit
+    assert run.rover.mode == 4
     tg = run.targets()
     assert all(m.fields["type_mask"] == 163 for m in tg)
     rows = [r for r in run.rows() if r["sent"] in ("drive", "keepalive")]
@@ -483,7 +499,7 @@ def test_guided_synth_yaw_rate_and_speed(tmp_path: Path) -> None:
     assert 0.6 * FPS <= command_rate(drives) <= 1.2 * FPS
     for m, r in zip(drives, rows):
         v, steer = float(r["speed_cmd_mps"]), float(r["steer_cmd_rad"])
-        assert m.fields["thrust"] == pytest.approx(v / 2.0, abs=1e-6)
+        assert m.fields["thrust"] == pytest.approx(v / 2.5, abs=1e-6)
         # FRD body yaw rate: positive turns right; left steering -> negative.
         assert m.fields["body_yaw_rate"] == pytest.approx(-v * math.tan(steer) / WHEELBASE, abs=1e-5)
     assert drives[0].fields["body_yaw_rate"] > 0  # left of the centre: turn right
