@@ -310,9 +310,10 @@ class Telemetry:
         now = time.monotonic() if now is None else now
         with self.lock:
             ts = [self.t_vfr, self.t_att] + ([self.t_pos] if need_position else [])
-        if any(t is None for t in ts):
+        known = [t for t in ts if t is not None]
+        if len(known) < len(ts):
             return math.inf
-        return now - min(ts)  # type: ignore[type-var]
+        return now - min(known)
 
     def state(self) -> tuple[float, float]:
         """``(speed m/s, yaw rate rad/s left positive)``."""
@@ -535,22 +536,23 @@ def make_pipeline(args: argparse.Namespace) -> Any:
     return lane.LanePipeline(getattr(lane.PipelineConfig, args.pipeline)())
 
 
+CONTROLLERS = {
+    "mpc": ("Mpc", "MpcConfig"),
+    "pid": ("Pid", "PidConfig"),
+    "stanley": ("Stanley", "StanleyConfig"),
+    "pure_pursuit": ("PurePursuit", "PurePursuitConfig"),
+    "lqr": ("Lqr", "LqrConfig"),
+}
+
+
 def make_controller(args: argparse.Namespace, params: Any) -> Any:
-    """The ``--controller`` of ``lanempc.mpc`` for these vehicle parameters."""
+    """The ``--controller`` of ``lanempc.mpc`` for these vehicle parameters, with
+    its default configuration (the MPC's reference speed set to ``--speed``)."""
     from lanempc import mpc
 
-    kind = args.controller
-    if kind == "mpc":
-        return mpc.Mpc(params, mpc.MpcConfig(v_ref=args.speed))
-    if kind == "pid":
-        return mpc.Pid(mpc.PidConfig())
-    if kind == "stanley":
-        return mpc.Stanley(params, mpc.StanleyConfig())
-    if kind == "pure_pursuit":
-        return mpc.PurePursuit(params, mpc.PurePursuitConfig())
-    if kind == "lqr":
-        return mpc.Lqr(params, mpc.LqrConfig())
-    raise ValueError(f"unknown controller {kind!r}")
+    cls_name, cfg_name = CONTROLLERS[args.controller]
+    cfg = mpc.MpcConfig(v_ref=args.speed) if args.controller == "mpc" else getattr(mpc, cfg_name)()
+    return getattr(mpc, cls_name)(params, cfg)
 
 
 def estimate_to_path(estimate: Any, args: argparse.Namespace) -> Any:
@@ -1044,7 +1046,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--pipeline", default="synthetic_f1tenth",
                    help="lanempc.lane.PipelineConfig preset (its camera geometry must match the car's)")
     g.add_argument("--vehicle", default="f1tenth", help="lanempc.vehicle.VehicleParams preset")
-    g.add_argument("--controller", choices=["mpc", "pid", "stanley", "pure_pursuit", "lqr"],
+    g.add_argument("--controller", choices=sorted(CONTROLLERS),
                    default="mpc", help="lanempc.mpc controller")
     g.add_argument("--path-length", type=float, default=2.5,
                    help="length of the reference path sampled from the lane estimate (m)")
