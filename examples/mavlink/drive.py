@@ -1048,8 +1048,10 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--vehicle", default="f1tenth", help="lanempc.vehicle.VehicleParams preset")
     g.add_argument("--controller", choices=sorted(CONTROLLERS),
                    default="mpc", help="lanempc.mpc controller")
-    g.add_argument("--path-length", type=float, default=2.5,
-                   help="length of the reference path sampled from the lane estimate (m)")
+    g.add_argument("--path-length", type=float, default=4.0,
+                   help="length of the reference path sampled from the lane estimate (m); at least the "
+                        "MPC horizon (20 stages x 0.15 m by default); past the bird's-eye view the "
+                        "estimate's arc is extrapolated")
     g.add_argument("--path-ds", type=float, default=0.1, help="spacing of the reference path points (m)")
     g.add_argument("--accept-one-side", action=argparse.BooleanOptionalAction, default=True,
                    help="count a lane seen on one side only (status one_side) as seen")
