@@ -393,8 +393,15 @@ def test_rc_synth_stays_in_lane_and_releases_on_exit(tmp_path: Path, road: str, 
         last_s = truth[truth[:, 0] > truth[-1, 0] - 1.0]
         assert np.max(np.abs(last_s[:, 5])) < 0.06
     else:
-        # On the left-hand bend the car turns left (yaw grows) along the arc.
+        # On the left-hand bend the car turns left (yaw grows) along the arc, and
+        # the yaw rate drive.py logs from ATTITUDE.yawspeed (clockwise positive) is
+        # left positive, about v / R.
         assert moving[-1, 3] - moving[0, 3] > 0.5 * travelled / radius
+        late = [r for r in run.rows() if r["sent"] == "drive" and float(r["t_s"]) > 3.0]
+        r_log = np.median([float(r["yaw_rate_radps"]) for r in late])
+        v_log = np.median([float(r["speed_mps"]) for r in late])
+        assert v_log == pytest.approx(1.0, abs=0.15)
+        assert r_log == pytest.approx(v_log / radius, rel=0.3)
     rows = run.rows()
     assert set(rows[0]) == set(drive.LOG_FIELDS)
     assert rows[-1]["sent"] == "release" and rows[-1]["failsafe_reason"] == "duration"
