@@ -540,3 +540,96 @@ fn weakly_tilted_boards_still_calibrate() {
     );
     assert!(rel(k.cx, 665.0) < 0.01 && rel(k.cy, 388.0) < 0.01, "{k:?}");
 }
+
+/// Issue #7 end to end: our detector and our calibration on the 20 Udacity
+/// photos against OpenCV's calibration of the same views without the 5
+/// corners OpenCV failed to refine (left on its half-pixel grid; with them
+/// its RMS is 1.10 px, without them 0.84 px). Undistorted positions agree
+/// within 1 px wherever the boards were seen (the convex hull of all detected
+/// corners). Beyond the hull, at the image corners, neither calibration is
+/// determined by the photos: leaving out any one view moves OpenCV's own
+/// answer there by up to `drop_one_view_spread_px.whole_image` (76 px), so
+/// only the hull is a fair place to compare.
+#[test]
+fn detected_and_calibrated_end_to_end_like_opencv_where_boards_were_seen() {
+    use lanekit::calib::chessboard::{find_chessboard_corners, ChessboardConfig};
+    let v: serde_json::Value =
+        serde_json::from_str(include_str!("data/opencv_calibration.json")).unwrap();
+    let dir = format!(
+        "{}/../data/udacity/CarND-Advanced-Lane-Lines/camera_cal",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let mut views = Vec::new();
+    for im in v["images"].as_array().unwrap() {
+        let path = format!("{dir}/{}", im["file"].as_str().unwrap());
+        let rgb =
+            lanekit::warp::read_image(std::path::Path::new(&path), lanekit::ChannelOrder::Rgb)
+                .unwrap();
+        let gray = lanekit::color::to_gray(&rgb, lanekit::ChannelOrder::Rgb);
+        if let Some(c) = find_chessboard_corners(&gray, &ChessboardConfig::default()).unwrap() {
+            views.push(c);
+        }
+    }
+    assert!(views.len() >= 17, "{} views", views.len());
+    let cal = calibrate(
+        &views,
+        &board_points((9, 6), 1.0),
+        (1280, 720),
+        &CalibrationConfig::default(),
+    )
+    .unwrap();
+    let r = &v["calibrate_camera_refined"];
+    assert_eq!(r["dropped_corners"].as_array().unwrap().len(), 5);
+    assert!(
+        cal.rms_px <= r["rms"].as_f64().unwrap() + 0.1,
+        "rms {}",
+        cal.rms_px
+    );
+    let k = &r["camera_matrix"];
+    let c = cal.camera.intrinsics;
+    for (a, b) in [
+        (c.fx, k[0][0].as_f64().unwrap()),
+        (c.fy, k[1][1].as_f64().unwrap()),
+        (c.cx, k[0][2].as_f64().unwrap()),
+        (c.cy, k[1][2].as_f64().unwrap()),
+    ] {
+        assert!(rel(a, b) < 0.01, "{a} vs {b}");
+    }
+    let g = &r["grid"];
+    let (mut inside_worst, mut outside_worst, mut n_inside) = (0.0f64, 0.0f64, 0);
+    for ((p, inside), u) in g["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(g["inside"].as_array().unwrap())
+        .zip(g["undistorted"].as_array().unwrap())
+    {
+        let px = [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()];
+        let ours = cal.camera.undistort_pixel(px).unwrap();
+        let d = (ours[0] - u[0].as_f64().unwrap()).hypot(ours[1] - u[1].as_f64().unwrap());
+        if inside.as_bool().unwrap() {
+            inside_worst = inside_worst.max(d);
+            n_inside += 1;
+        } else {
+            outside_worst = outside_worst.max(d);
+        }
+    }
+    eprintln!(
+        "end to end: {n_inside} grid points inside the boards' hull, worst {inside_worst:.3} px; \
+         outside {outside_worst:.2} px (OpenCV's own drop-one-view spread there: {} px)",
+        v["drop_one_view_spread_px"]["whole_image"]
+    );
+    assert!(n_inside > 300, "{n_inside}");
+    assert!(
+        inside_worst <= 1.0,
+        "undistorted grid differs by {inside_worst} px inside the hull"
+    );
+    // Outside the hull: no worse than OpenCV disagrees with itself.
+    assert!(
+        outside_worst
+            <= v["drop_one_view_spread_px"]["whole_image"]
+                .as_f64()
+                .unwrap(),
+        "{outside_worst}"
+    );
+}
