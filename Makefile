@@ -35,9 +35,10 @@ py-test: venv
 	$(VPY) -m mypy.stubtest lanempc
 	$(VPY) -m pytest -q
 
-bench-py: $(VPY) ## side-by-side Python benches against OpenCV, OSQP and cvxpy (benches/python)
+bench-py: venv ## side-by-side Python benches: lane pipeline vs OpenCV, MPC step vs OSQP and cvxpy
 	$(VPY) -m pip install -e '.[bench]'
-	for s in benches/python/*.py; do $(VPY) $$s || exit 1; done
+	$(VPY) benches/python/lane_pipeline.py
+	$(VPY) benches/python/mpc_step.py
 
 bench: ## criterion benchmarks (cargo bench -p benches)
 	cargo bench -p benches

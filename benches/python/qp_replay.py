@@ -1,12 +1,12 @@
 """QP replay: the project's QP layer (Rust, `qp_replay` binary: exact
 unconstrained fast path, else persistent clarabel) against OSQP (persistent,
 warm-started, through the `osqp` Python package) on the same recorded
-sequences of condensed lateral-MPC QPs (/work/shared/bench/qp_seq_N*.npz,
-see its README).
+sequences of condensed lateral-MPC QPs (`../shared/bench/qp_seq_N*.npz` beside
+the checkout by default, see its README; not part of the repository).
 
 Run from the repository root:
 
-    /work/fixenv/bin/python benches/python/qp_replay.py [--data DIR] [--repeats R]
+    python benches/python/qp_replay.py [--data DIR] [--repeats R]
 
 It converts each .npz into the plain text format `qp_replay` reads (in a
 temporary directory), runs `cargo run --release -p benches --bin qp_replay`,
@@ -102,7 +102,8 @@ def osqp_replay(z, repeats):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--data", default="/work/shared/bench")
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    ap.add_argument("--data", default=os.path.join(root, "..", "shared", "bench"))
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--no-build", action="store_true", help="skip cargo build (binary must exist)")
     args = ap.parse_args()
