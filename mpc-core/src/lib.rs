@@ -17,3 +17,7 @@ pub mod stanley;
 
 pub use controller::{Command, Controller, Diagnostics, SolveStatus, VehicleState};
 pub use error::MpcError;
+
+/// The `nalgebra` version this crate's public types use (re-exported so that
+/// bindings can name `SVector`/`SMatrix` without a second dependency).
+pub use nalgebra;

@@ -633,6 +633,16 @@ impl LateralMpc {
         }
     }
 
+    /// The dense QP of the last step (condensed formulation; `None` for
+    /// sparse): `½ zᵀ P z + qᵀ z` s.t. `l ≤ A z ≤ u`, with the solution of
+    /// the last solve (before the controller's clamping and fallback).
+    pub fn dense_qp(&self) -> Option<&DenseQp> {
+        match &self.kind {
+            Kind::Kinematic(e) => e.qp.dense_qp(),
+            Kind::Dynamic(e) => e.qp.dense_qp(),
+        }
+    }
+
     /// The delay-compensated initial error state of the last step
     /// (kinematic: `[e_y, e_ψ, δ]`, dynamic: `[e_y, ė_y, e_ψ, ė_ψ]`).
     pub fn initial_state(&self) -> &[f64] {

@@ -592,6 +592,26 @@ impl DenseQp {
         &self.p
     }
 
+    /// Linear cost currently stored.
+    pub fn q(&self) -> &DVector<f64> {
+        &self.q
+    }
+
+    /// Constraint matrix currently stored (`m × n`).
+    pub fn a(&self) -> &DMatrix<f64> {
+        &self.a
+    }
+
+    /// Lower bounds currently stored (`-∞` where a row has no lower bound).
+    pub fn l(&self) -> &DVector<f64> {
+        &self.l
+    }
+
+    /// Upper bounds currently stored (`+∞` where a row has no upper bound).
+    pub fn u(&self) -> &DVector<f64> {
+        &self.u
+    }
+
     /// Copy a whole problem in (dimensions must match; `a = None` keeps the
     /// current `A`). Errors on wrong sizes; non-finite numbers make the
     /// following [`DenseQp::solve`] report `Failed`.
