@@ -21,7 +21,9 @@
 //! pixel (Udacity's convention: 30 m per 720 rows, 3.7 m per 700 columns at
 //! 1280x720).
 
-use image::{GrayImage, Rgb, RgbImage};
+use std::ops::Deref;
+
+use image::{GrayImage, ImageBuffer, Rgb, RgbImage};
 
 use crate::color::{channel_into, ColorChannel};
 use crate::filter::{gaussian_blur_into, FilterScratch, ThresholdConfig};
@@ -561,11 +563,18 @@ impl LanePipeline {
     /// the region of interest). Errors: a frame of another size than
     /// configured → `BadImage`; a non-finite speed → `InvalidConfig`. A lane
     /// that cannot be found is reported in the estimate's status, not as an error.
-    pub fn process(
+    ///
+    /// The frame may own its pixels ([`RgbImage`]) or borrow them
+    /// (`ImageBuffer<Rgb<u8>, &[u8]>` over a foreign buffer, e.g. a numpy
+    /// array, without a copy).
+    pub fn process<C>(
         &mut self,
-        frame: &RgbImage,
+        frame: &ImageBuffer<Rgb<u8>, C>,
         speed_mps: f64,
-    ) -> Result<&LaneEstimate, LaneError> {
+    ) -> Result<&LaneEstimate, LaneError>
+    where
+        C: Deref<Target = [u8]>,
+    {
         if !speed_mps.is_finite() {
             return Err(LaneError::InvalidConfig(format!(
                 "speed must be finite, got {speed_mps}"

@@ -49,8 +49,14 @@
 use crate::camera::CameraModel;
 use crate::geometry::{rotation_matrix_2d, BirdsEyeGrid, CameraMount};
 use crate::{ChannelOrder, LaneError};
-use image::{GrayImage, RgbImage};
+use image::{GrayImage, ImageBuffer, Rgb, RgbImage};
 use nalgebra::{Matrix3, Vector3};
+use std::ops::Deref;
+
+/// The 3×3 matrix type of the homographies taken by [`warp_perspective`] and
+/// [`BirdsEye::Homography`] (re-exported so that callers, e.g. the Python
+/// bindings, need no direct `nalgebra` dependency).
+pub use nalgebra::Matrix3 as HomographyMatrix;
 
 /// The seed's frame rotation, degrees counter-clockwise (set
 /// [`GeometryChain::rotate_deg`] to it to reproduce the seed; the default chain
@@ -239,7 +245,32 @@ impl RemapTable {
     /// Applies the table to a 3-channel image (channels are independent, so the
     /// order does not matter). No allocation. [`LaneError::BadImage`] when `src`
     /// or `out` does not have the table's size.
-    pub fn remap_into(&self, src: &RgbImage, out: &mut RgbImage) -> Result<(), LaneError> {
+    ///
+    /// `src` may own its pixels ([`RgbImage`]) or borrow them
+    /// (`ImageBuffer<Rgb<u8>, &[u8]>`, e.g. a frame in a foreign buffer
+    /// wrapped without a copy by `ImageBuffer::from_raw`).
+    ///
+    /// ```
+    /// use image::{ImageBuffer, Rgb, RgbImage};
+    /// use lanekit::warp::RemapTable;
+    /// let t = RemapTable::from_fn(2, 2, 4, 4, |u, v| Some([2.0 * u + 0.5, 2.0 * v]))?;
+    /// let pixels: Vec<u8> = (0..48).collect();
+    /// let owned = RgbImage::from_raw(4, 4, pixels.clone()).unwrap();
+    /// let borrowed = ImageBuffer::<Rgb<u8>, &[u8]>::from_raw(4, 4, &pixels[..]).unwrap();
+    /// let (mut a, mut b) = (RgbImage::new(2, 2), RgbImage::new(2, 2));
+    /// t.remap_into(&owned, &mut a)?;
+    /// t.remap_into(&borrowed, &mut b)?;
+    /// assert_eq!(a, b);
+    /// # Ok::<(), lanekit::LaneError>(())
+    /// ```
+    pub fn remap_into<C>(
+        &self,
+        src: &ImageBuffer<Rgb<u8>, C>,
+        out: &mut RgbImage,
+    ) -> Result<(), LaneError>
+    where
+        C: Deref<Target = [u8]>,
+    {
         self.check(src.dimensions(), out.dimensions())?;
         let s: &[u8] = src.as_raw();
         let stride = self.src_w as usize * 3;
