@@ -49,7 +49,9 @@
 use crate::camera::CameraModel;
 use crate::geometry::{rotation_matrix_2d, BirdsEyeGrid, CameraMount};
 use crate::{ChannelOrder, LaneError};
-use image::{GrayImage, ImageBuffer, Rgb, RgbImage};
+// The image types of this module's API, re-exported so that callers (e.g.
+// the Python bindings) need no direct `image` dependency.
+pub use image::{GrayImage, ImageBuffer, Rgb, RgbImage};
 use nalgebra::{Matrix3, Vector3};
 use std::ops::Deref;
 
