@@ -117,9 +117,10 @@ fn read_img(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Img> {
     let ro = arr
         .try_readonly()
         .map_err(|e| err(format!("{what}: cannot be read ({e})")))?;
+    // `as_slice` also accepts Fortran order: only a C-contiguous buffer is copied as is.
     let data = match ro.as_slice() {
-        Ok(s) => s.to_vec(),
-        Err(_) => ro.as_array().iter().copied().collect(),
+        Ok(s) if arr.is_c_contiguous() => s.to_vec(),
+        _ => ro.as_array().iter().copied().collect(),
     };
     Ok(Img {
         h: h as u32,
@@ -1859,14 +1860,15 @@ impl PyLanePipeline {
             .map_err(|e| err(format!("frame: cannot be read ({e})")))?;
         let inner = &mut self.inner;
         let (wu, hu) = (w as u32, h as u32);
+        // `as_slice` also accepts Fortran order: only C order is read in place.
         let (est, copied) = match ro.as_slice() {
-            Ok(s) => detach(py, move || {
+            Ok(s) if arr.is_c_contiguous() => detach(py, move || {
                 let img = ImageBuffer::<Rgb<u8>, &[u8]>::from_raw(wu, hu, s)
                     .ok_or_else(|| Fail::Input("frame buffer too small".into()))?;
                 let e = inner.process(&img, speed).map_err(fail)?.clone();
                 Ok((e, false))
             })?,
-            Err(_) => {
+            _ => {
                 let v: Vec<u8> = ro.as_array().iter().copied().collect();
                 detach(py, move || {
                     let img = RgbImage::from_raw(wu, hu, v)
