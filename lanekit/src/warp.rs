@@ -273,8 +273,19 @@ impl RemapTable {
     where
         C: Deref<Target = [u8]>,
     {
-        self.check(src.dimensions(), out.dimensions())?;
-        let s: &[u8] = src.as_raw();
+        self.remap_raw_into(src.dimensions(), src.as_raw(), out)
+    }
+
+    /// The body of [`remap_into`](Self::remap_into), not generic so that it
+    /// is compiled once here (a generic body would be instantiated, and
+    /// optimised, in the calling crate).
+    fn remap_raw_into(
+        &self,
+        dims: (u32, u32),
+        s: &[u8],
+        out: &mut RgbImage,
+    ) -> Result<(), LaneError> {
+        self.check(dims, out.dimensions())?;
         let stride = self.src_w as usize * 3;
         let row = self.out_w as usize;
         let body = |(o_row, t_row): (&mut [u8], &[Tap])| {
