@@ -411,3 +411,18 @@ def test_undistort_stage_in_the_pipeline() -> None:
     assert d.mean() <= 3.5
     cfg.set_undistort(None)
     assert not cfg.has_undistort
+
+
+@pytest.mark.skipif(not hasattr(lane, "SynthCamera"), reason="no synthetic camera in this build")
+def test_pipeline_on_synthetic_frames_against_the_renderer_truth() -> None:
+    cam = lane.SynthCamera(lane.SynthConfig.f1tenth_default())
+    pipe = lane.LanePipeline(lane.PipelineConfig.synthetic_f1tenth())
+    for y, yaw in [(0.0, 0.0), (0.08, 0.0), (-0.1, 0.05), (0.05, -0.08)]:
+        pipe.reset()
+        est = pipe.process(cam.render(0.0, y, yaw), 0.0)
+        truth = cam.lane_truth(0.0, y, yaw)
+        assert est.status == "ok", (y, yaw, est)
+        # lanekit's synthetic-pipeline tolerance: 2 % of the 0.8 m lane.
+        assert abs(est.offset - truth["lateral_offset"]) < 0.02 * 0.8, (est, truth)
+        assert abs(est.heading - truth["heading_error"]) < np.radians(2.0), (est, truth)
+        assert abs(est.lane_width - 0.8) < 0.1
