@@ -438,6 +438,14 @@ fn ext<'py, T: FromPyObjectOwned<'py>>(
     })
 }
 
+/// A non-negative int up to `max`, else a `LanempcError` naming it.
+fn nonneg(v: i64, name: &str, max: i64) -> PyResult<u64> {
+    if v < 0 || v > max {
+        return Err(err(format!("{name} must be within 0..={max}, got {v}")));
+    }
+    Ok(v as u64)
+}
+
 fn ext_f64(v: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
     let x: f64 = ext(v, name, "a finite float")?;
     if !x.is_finite() {
@@ -759,9 +767,10 @@ morph_fn!(
 fn histogram<'py>(
     py: Python<'py>,
     binary: &Bound<'py, PyAny>,
-    row_from: u32,
+    row_from: i64,
 ) -> PyResult<Bound<'py, PyAny>> {
     let g = read_img(binary, "binary")?.require_gray("binary")?;
+    let row_from = nonneg(row_from, "row_from", U32MAX)? as u32;
     let h = search::histogram(&g, row_from);
     Ok(Array1::from_vec(h).into_pyarray(py).into_any())
 }
@@ -813,7 +822,8 @@ fn sliding_to_dict<'py>(
 /// bases (`lane_width_px_prior` > 0 favours a pair that far apart), then
 /// `n_windows` windows of half width `margin` px are stacked upwards, each
 /// recentred on its pixels' mean column when it holds `min_pixels`
-/// (`predict=True`: extrapolated from the last two means). Returns a dict:
+/// (`predict=True`: extrapolated from the last two means); `n_windows` at
+/// most the image height. Returns a dict:
 /// `left_pixels`/`right_pixels` `(N, 2)` int64 `[u, v]` (column, row),
 /// `windows` `(K, 4)` int64 `[u_lo, v_lo, u_hi, v_hi]` (half-open),
 /// `window_sides` (list of "left"/"right"), `window_pixels` `(K,)`,
@@ -824,17 +834,23 @@ fn sliding_to_dict<'py>(
 fn sliding_windows<'py>(
     py: Python<'py>,
     binary: &Bound<'py, PyAny>,
-    row_top: u32,
-    n_windows: usize,
-    margin: u32,
-    min_pixels: usize,
+    row_top: i64,
+    n_windows: i64,
+    margin: i64,
+    min_pixels: i64,
     lane_width_px_prior: f64,
-    min_separation: u32,
+    min_separation: i64,
     histogram_fraction: f64,
-    min_base_count: u32,
+    min_base_count: i64,
     predict: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let g = read_img(binary, "binary")?.require_gray("binary")?;
+    let row_top = nonneg(row_top, "row_top", U32MAX)? as u32;
+    let n_windows = nonneg(n_windows, "n_windows", U32MAX)? as usize;
+    let margin = nonneg(margin, "margin", U32MAX)? as u32;
+    let min_pixels = nonneg(min_pixels, "min_pixels", SIZE_MAX)? as usize;
+    let min_separation = nonneg(min_separation, "min_separation", U32MAX)? as u32;
+    let min_base_count = nonneg(min_base_count, "min_base_count", U32MAX)? as u32;
     if n_windows > g.height() as usize {
         return Err(err(format!(
             "n_windows ({n_windows}) must not exceed the image height ({})",
@@ -870,8 +886,9 @@ fn fit_poly<'py>(
     py: Python<'py>,
     x: &Bound<'py, PyAny>,
     y: &Bound<'py, PyAny>,
-    degree: usize,
+    degree: i64,
 ) -> PyResult<Bound<'py, PyAny>> {
+    let degree = nonneg(degree, "degree", 1 << 20)? as usize;
     let xs = read_f64_1d(x, "x")?;
     let ys = read_f64_1d(y, "y")?;
     if degree > search::MAX_DEGREE {

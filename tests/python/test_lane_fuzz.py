@@ -114,7 +114,7 @@ def test_fuzz_filters(img: np.ndarray, k: object, sigma: float, t: float, m: flo
 
 
 @FUZZ
-@given(images(), st.integers(0, 2**32 - 1), st.integers(0, 30), st.integers(0, 60), floats, floats)
+@given(images(), st.integers(-5, 2**33), st.integers(-2, 30), st.integers(-2, 60), floats, floats)
 def test_fuzz_search(img: np.ndarray, row: int, n: int, margin: int, prior: float, frac: float) -> None:
     out = ok_or_error(lane.histogram, img, row)
     if out is not None:
@@ -130,7 +130,7 @@ def test_fuzz_search(img: np.ndarray, row: int, n: int, margin: int, prior: floa
 @FUZZ
 @given(st.lists(floats, max_size=12), st.lists(floats, max_size=12), st.integers(-1, 5))
 def test_fuzz_fit_poly(x: list[float], y: list[float], deg: int) -> None:
-    out = ok_or_error(lane.fit_poly, x, y, max(deg, 0)) if deg >= 0 else None
+    out = ok_or_error(lane.fit_poly, x, y, deg)
     if out is not None:
         assert out.shape == (deg + 1,) and np.all(np.isfinite(out))
 
