@@ -243,7 +243,7 @@ impl PyScenario {
             let path = sc.path().map_err(input_fail)?;
             let len = path.length();
             let n = (len / ds).floor();
-            if !(n.is_finite() && n < 10_000_000.0) {
+            if !(n.is_finite() && n < 1_000_000.0) {
                 return Err(Fail::Input(format!(
                     "ds = {ds} m gives too many samples over {len} m"
                 )));
