@@ -402,3 +402,20 @@ def test_controllers_and_errors_exported() -> None:
     assert tb.controllers() == ["mpc", "pid", "stanley", "pure-pursuit", "lqr"]
     for name in tb.__all__:
         assert getattr(tb, name).__doc__
+
+
+def test_a_run_that_leaves_the_road_is_a_result_with_its_departures() -> None:
+    # 6 m/s on the 1:10 curve (R = 5 m, 7.2 m/s^2) is beyond the car: the run stops
+    # when |e_y| exceeds the lane width, and is reported, not raised.
+    r = tb.run("curve", "pid", truth(speed=6.0, duration_s=8.0))
+    info, s = r["info"], r["summary"]["controllers"][0]
+    assert not info["completed"] and not s["completed"]
+    assert "left the road" in info["abort_reason"] and s["abort_reason"] == info["abort_reason"]
+    assert abs(r["e_y"][-1]) > info["lane_width_m"]
+    assert np.all(np.abs(r["e_y"][:-1]) <= info["lane_width_m"])
+    # Departures: rising edges of |e_y| above (lane - car width) / 2, recounted in numpy.
+    thr = (info["lane_width_m"] - info["car_width_m"]) / 2
+    assert info["departure_threshold_m"] == pytest.approx(thr)
+    out = np.abs(r["e_y"]) > thr
+    edges = int(out[0]) + int(np.count_nonzero(out[1:] & ~out[:-1]))
+    assert s["lane_departures"] == edges >= 1
