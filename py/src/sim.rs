@@ -673,13 +673,17 @@ struct Done {
 }
 
 /// Most control periods of one run (the time series are preallocated).
-const MAX_STEPS: f64 = 10_000_000.0;
+const MAX_STEPS: f64 = 1_000_000.0;
 /// Most plant steps per control period.
 const MAX_SUBSTEPS: f64 = 10_000.0;
+/// Highest plant rate, Hz (the steering delay line is preallocated).
+const MAX_PLANT_RATE_HZ: f64 = 100_000.0;
 
-/// Refuses runs too large to preallocate or to finish: a duration × control
-/// rate above [`MAX_STEPS`] periods, or a plant rate above [`MAX_SUBSTEPS`]
-/// times the control rate (the crate checks ranges, not sizes).
+/// Refuses runs too large to preallocate or to finish (the crate checks
+/// ranges, not sizes): more than [`MAX_STEPS`] control periods (duration ×
+/// control rate), a perception latency longer than that many periods, a plant
+/// rate above [`MAX_PLANT_RATE_HZ`] or above [`MAX_SUBSTEPS`] times the
+/// control rate.
 fn check_size(sc: &TbScenario, cfg: &TbSimConfig) -> Result<(), Fail> {
     let duration = cfg.duration_s.unwrap_or(sc.duration_s);
     let steps = duration * cfg.control_rate_hz;
@@ -687,6 +691,23 @@ fn check_size(sc: &TbScenario, cfg: &TbSimConfig) -> Result<(), Fail> {
         return Err(Fail::Input(format!(
             "duration {duration} s at {} Hz is {steps} control periods, more than {MAX_STEPS}",
             cfg.control_rate_hz
+        )));
+    }
+    let latency = match &cfg.perception {
+        PerceptionConfig::Truth(t) => t.latency_s,
+        PerceptionConfig::Camera(c) => c.latency_s,
+    };
+    let lag = latency * cfg.control_rate_hz;
+    if !(lag.is_finite() && lag <= MAX_STEPS) {
+        return Err(Fail::Input(format!(
+            "latency_s {latency} s at {} Hz is {lag} control periods, more than {MAX_STEPS}",
+            cfg.control_rate_hz
+        )));
+    }
+    if cfg.plant_rate_hz > MAX_PLANT_RATE_HZ {
+        return Err(Fail::Input(format!(
+            "plant_rate_hz must be at most {MAX_PLANT_RATE_HZ} Hz, got {}",
+            cfg.plant_rate_hz
         )));
     }
     let sub = cfg.plant_rate_hz / cfg.control_rate_hz;
@@ -831,6 +852,7 @@ fn compare<'py>(
     };
     let cfg = config_arg(config)?;
     let (runs, summary_json, per_run, comparison_json) = detach(py, move || {
+        check_size(&sc, &cfg)?;
         let (runs, summary) = experiment::compare(&sc, &kinds, &cfg).map_err(fail)?;
         let noise = Some(experiment::noise_level(&cfg.perception));
         let per_run = runs
@@ -1008,6 +1030,10 @@ fn seed_experiment<'py>(
         return Err(input_err("the seed experiment needs at least one scenario"));
     }
     let text = detach(py, move || {
+        for name in &opts.scenarios {
+            let sc = TbScenario::resolve(name, opts.scale).map_err(input_fail)?;
+            check_size(&sc, &opts.sim)?;
+        }
         let rep = experiment::seed_experiment(&opts).map_err(fail)?;
         report::to_json(&rep).map_err(fail)
     })?;

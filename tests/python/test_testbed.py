@@ -232,8 +232,12 @@ def test_simconfig_rejects_out_of_range_values(kw: dict) -> None:
 def test_runs_too_large_to_allocate_are_refused() -> None:
     with pytest.raises(lanempc.LanempcError, match="control periods"):
         tb.run("straight", "pid", truth(duration_s=1e12))
-    with pytest.raises(lanempc.LanempcError, match="plant steps"):
+    with pytest.raises(lanempc.LanempcError, match="plant_rate_hz"):
         tb.run("straight", "pid", truth(plant_rate_hz=1e12))
+    with pytest.raises(lanempc.LanempcError, match="plant steps"):
+        tb.run("straight", "pid", truth(control_rate_hz=1.0, plant_rate_hz=5e4))
+    with pytest.raises(lanempc.LanempcError, match="latency_s"):
+        tb.run("straight", "pid", truth(latency_s=1e9))
 
 
 # ---- run ---------------------------------------------------------------------
@@ -419,3 +423,13 @@ def test_a_run_that_leaves_the_road_is_a_result_with_its_departures() -> None:
     out = np.abs(r["e_y"]) > thr
     edges = int(out[0]) + int(np.count_nonzero(out[1:] & ~out[:-1]))
     assert s["lane_departures"] == edges >= 1
+
+
+def test_compare_and_seed_experiment_refuse_oversized_runs(tmp_path: Path) -> None:
+    huge = truth(latency_s=1e9)
+    with pytest.raises(lanempc.LanempcError, match="latency_s"):
+        tb.compare("straight", config=huge)
+    with pytest.raises(lanempc.LanempcError, match="control periods"):
+        tb.seed_experiment(tmp_path, ["straight"], config=truth(duration_s=1e9), write_series=False)
+    with pytest.raises(lanempc.LanempcError, match="lane-change"):
+        tb.seed_experiment(tmp_path, ["moon"], config=truth(duration_s=0.1))

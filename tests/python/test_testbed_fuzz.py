@@ -155,3 +155,30 @@ def test_reference_spacing(ds: float) -> None:
     ref = lanempc_error_or(tb.Scenario.builtin("straight").reference, ds)
     if ref is not None:
         assert ref["s"].size >= 1 and np.isfinite(ref["x"]).all()
+
+
+@FUZZ
+@given(
+    control=NUMBERS,
+    plant=NUMBERS,
+    latency=NUMBERS,
+    duration=st.one_of(st.none(), NUMBERS),
+)
+def test_rates_latency_and_duration_together(control: float, plant: float, latency: float, duration: float | None) -> None:
+    # Combinations that pass the range checks but would not fit in memory must be refused.
+    cfg = lanempc_error_or(
+        tb.SimConfig,
+        perception="truth",
+        control_rate_hz=control,
+        plant_rate_hz=plant,
+        latency_s=latency,
+        duration_s=duration,
+    )
+    if cfg is None:
+        return
+    steps = (duration or 20.0) * control
+    if steps > 2000 or plant / control > 200:
+        cfg.duration_s = 1e9  # only the size checks are exercised, no long run
+    r = lanempc_error_or(tb.run, "straight", "pid", cfg)
+    if r is not None:
+        assert len(r["t"]) <= 2001
