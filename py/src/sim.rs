@@ -466,6 +466,12 @@ impl PySimConfig {
         nonneg("noise_e_psi_std_rad", self.noise_e_psi_std_rad)?;
         nonneg("latency_s", self.latency_s)?;
         nonneg("sensor_noise_std", self.sensor_noise_std)?;
+        if self.reference_points > MAX_REFERENCE_POINTS {
+            return Err(Fail::Input(format!(
+                "invalid configuration: reference_points must be at most {MAX_REFERENCE_POINTS}, got {}",
+                self.reference_points
+            )));
+        }
         let cfg = TbSimConfig {
             perception,
             control_rate_hz: self.control_rate_hz,
@@ -498,6 +504,9 @@ impl PySimConfig {
         Ok(cfg)
     }
 }
+
+/// Most camera reference points (they are preallocated per frame).
+const MAX_REFERENCE_POINTS: usize = 100_000;
 
 /// `Some(v)` as `repr(v)`, `None` as `None`.
 fn opt_repr(v: Option<f64>) -> String {

@@ -218,6 +218,7 @@ def test_simconfig_repr_round_trips_and_properties_set() -> None:
         {"noise_e_y_std_m": math.nan},
         {"drop_probability": 1.0},
         {"reference_points": 2},
+        {"reference_points": 10**12},
         {"reference_range_m": (3.0, 1.0)},
         {"camera_rate_hz": -30.0},
         {"sensor_noise_std": -1.0},
