@@ -20,6 +20,9 @@ S > 120 OR L > 200, 3x3 opening, column histogram, sliding windows, 2nd-order fi
   polynomial fits, the concentric-arc fit, sanity checks and the vehicle-frame
   conversion), `reset()` before every frame so that it always runs the sliding
   windows, as the OpenCV chain does. The frame is read in place (zero-copy).
+  Timed with the default `lane_model="arc"` (the scalars from a concentric
+  circular-arc fit of both lines, work the OpenCV chain does not do) and with
+  `lane_model="polynomial"` (polynomial fits only, the closest to the OpenCV chain).
 
 Frames: the 8 committed CarND-Advanced-Lane-Lines test photos at 1280x720, and
 the same photos resized to 640x480 (the 1:10 presets' camera size; the chain
@@ -130,12 +133,16 @@ def main() -> None:
     dist = np.array(CAL["dist_coeffs"])
     full = [cv2.imread(str(p)) for p in PHOTOS]
     rows = []
-    for label, frames, size in [
-        ("udacity 1280x720", full, (1280, 720)),
-        ("1:10 size 640x480", [cv2.resize(f, (640, 480)) for f in full], (640, 480)),
+    small = [cv2.resize(f, (640, 480)) for f in full]
+    for label, frames, size, model in [
+        ("udacity 1280x720", full, (1280, 720), "arc"),
+        ("1:10 size 640x480", small, (640, 480), "arc"),
+        ("udacity 1280x720", full, (1280, 720), "polynomial"),
+        ("1:10 size 640x480", small, (640, 480), "polynomial"),
     ]:
         cfg = lane.PipelineConfig.udacity_advanced()
         cfg.input_width, cfg.input_height = size
+        cfg.lane_model = model
         k_work = working_camera(k_full, 0.5)  # the calibration is for 1280x720; working size 640x360
         cfg.set_undistort(k_work, dist)
         pipe = lane.LanePipeline(cfg)
@@ -148,12 +155,13 @@ def main() -> None:
         found = sum(pipe.process(fr, 25.0).status == "ok" for fr in frames)
         t_ours = median_ms(ours, frames, args.repeats)
         t_cv = median_ms(cvc.process, frames, args.repeats)
-        rows.append((label, len(frames), found, t_ours, t_cv, t_cv / t_ours))
+        rows.append((label, model, len(frames), found, t_ours, t_cv, t_cv / t_ours))
     print(f"cv2 {cv2.__version__}, numpy {np.__version__}, cv2 threads {cv2.getNumThreads()}, "
           f"{os.cpu_count()} CPUs, {args.repeats} repeats per frame")
-    print(f"{'frames':<20} {'n':>3} {'lanempc ok':>10} {'lanempc ms':>11} {'opencv ms':>10} {'opencv/lanempc':>15}")
-    for label, n, ok, a, b, r in rows:
-        print(f"{label:<20} {n:>3} {ok:>10} {a:>11.3f} {b:>10.3f} {r:>15.2f}")
+    print(f"{'frames':<20} {'lane_model':<11} {'n':>3} {'lanempc ok':>10} {'lanempc ms':>11} "
+          f"{'opencv ms':>10} {'opencv/lanempc':>15}")
+    for label, model, n, ok, a, b, r in rows:
+        print(f"{label:<20} {model:<11} {n:>3} {ok:>10} {a:>11.3f} {b:>10.3f} {r:>15.2f}")
 
 
 if __name__ == "__main__":
