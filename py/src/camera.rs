@@ -63,8 +63,8 @@ fn f64_values(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<(Vec<usize>, Vec<f
 /// An `(N, 2)` (or OpenCV's `(N, 1, 2)`) point array.
 fn points2(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[f64; 2]>> {
     let (shape, d) = f64_values(obj, what)?;
-    let ok = (shape.len() == 2 && shape[1] == 2)
-        || (shape.len() == 3 && shape[1] == 1 && shape[2] == 2);
+    let ok =
+        (shape.len() == 2 && shape[1] == 2) || (shape.len() == 3 && shape[1] == 1 && shape[2] == 2);
     if !ok {
         return Err(lerr(format!(
             "{what} must have shape (N, 2) (or (N, 1, 2)), got {shape:?}"
@@ -76,8 +76,8 @@ fn points2(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[f64; 2]>> {
 /// An `(N, 3)` point array.
 fn points3(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<[f64; 3]>> {
     let (shape, d) = f64_values(obj, what)?;
-    let ok = (shape.len() == 2 && shape[1] == 3)
-        || (shape.len() == 3 && shape[1] == 1 && shape[2] == 3);
+    let ok =
+        (shape.len() == 2 && shape[1] == 3) || (shape.len() == 3 && shape[1] == 1 && shape[2] == 3);
     if !ok {
         return Err(lerr(format!(
             "{what} must have shape (N, 3) (or (N, 1, 3)), got {shape:?}"
@@ -135,7 +135,10 @@ fn image_arg(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Img> {
     })?;
     let py = obj.py();
     if !a.dtype().is_equiv_to(&numpy::dtype::<u8>(py)) {
-        return Err(lerr(format!("{what} must have dtype uint8, got {}", a.dtype())));
+        return Err(lerr(format!(
+            "{what} must have dtype uint8, got {}",
+            a.dtype()
+        )));
     }
     let shape = a.shape().to_vec();
     let channels = match shape.len() {
@@ -261,8 +264,7 @@ fn camera_from_parts(
             d5[..m].copy_from_slice(&dv[..m]);
         }
     }
-    if !(1..=i64::from(u32::MAX)).contains(&width) || !(1..=i64::from(u32::MAX)).contains(&height)
-    {
+    if !(1..=i64::from(u32::MAX)).contains(&width) || !(1..=i64::from(u32::MAX)).contains(&height) {
         return Err(lerr(format!(
             "width and height must be positive pixel counts, got {width}x{height}"
         )));
@@ -601,7 +603,10 @@ impl PyCameraMount {
     ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyArray1<f64>>)> {
         self.inner.validate().map_err(lane_err)?;
         let (r, t) = self.inner.camera_to_vehicle();
-        Ok((mat3_to_py(py, &r)?, PyArray1::from_slice(py, &[t.x, t.y, t.z])))
+        Ok((
+            mat3_to_py(py, &r)?,
+            PyArray1::from_slice(py, &[t.x, t.y, t.z]),
+        ))
     }
 
     /// Ground points ``(N, 2)`` (x, y on z = 0, m, vehicle frame) to distorted
@@ -1083,7 +1088,9 @@ impl PySynthConfig {
         match &mut self.style.center {
             Some(c) => c.dashed = d,
             None if d.is_some() => {
-                return Err(lerr("center_dashed needs a centre line: set center_color first"))
+                return Err(lerr(
+                    "center_dashed needs a centre line: set center_color first",
+                ))
             }
             None => {}
         }
@@ -1292,7 +1299,9 @@ impl PySynthCamera {
         if u < 0 || v < 0 || u > i64::from(u32::MAX) || v > i64::from(u32::MAX) {
             return None;
         }
-        self.cam.ground_point(u as u32, v as u32).map(|g| (g[0], g[1]))
+        self.cam
+            .ground_point(u as u32, v as u32)
+            .map(|g| (g[0], g[1]))
     }
 
     /// The road's centre polyline, (N, 2) world m.
@@ -1578,8 +1587,13 @@ fn run_calibration(
                 cfg.min_views
             )));
         }
-        intrinsics::calibrate(&views, &intrinsics::board_points(pattern, square), size, &cfg)
-            .map_err(fail_in)
+        intrinsics::calibrate(
+            &views,
+            &intrinsics::board_points(pattern, square),
+            size,
+            &cfg,
+        )
+        .map_err(fail_in)
     })?;
     Ok(PyCalibration {
         cal,
@@ -1637,8 +1651,7 @@ fn calibrate(
         outlier_rms_factor,
         min_views,
     )?;
-    if images.is_instance_of::<pyo3::types::PyString>() || images.cast::<PyUntypedArray>().is_ok()
-    {
+    if images.is_instance_of::<pyo3::types::PyString>() || images.cast::<PyUntypedArray>().is_ok() {
         return Err(lerr(
             "images must be a list of uint8 image arrays (not a single array or a string)",
         ));
@@ -1798,10 +1811,7 @@ fn ground_homography_from_board<'py>(
 /// ``camera_name``, ``distortion_model``, ``rectification_matrix`` (3, 3)
 /// and ``projection_matrix`` (3, 4).
 #[pyfunction]
-fn read_camera_info<'py>(
-    py: Python<'py>,
-    text: &str,
-) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+fn read_camera_info<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
     let info = guard(|| CameraInfo::from_yaml(text).map_err(lane_err))?;
     let d = pyo3::types::PyDict::new(py);
     d.set_item("camera", PyCamera { inner: info.camera })?;
