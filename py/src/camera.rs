@@ -341,6 +341,8 @@ impl PyCamera {
     /// The ROS ``camera_info`` YAML text of this camera (identity
     /// rectification, projection ``[K | 0]``), with ``camera_name: name``.
     #[pyo3(signature = (name="camera"))]
+    // `&self`: pyo3 methods take the object by reference.
+    #[allow(clippy::wrong_self_convention)]
     fn to_camera_info(&self, name: &str) -> String {
         self.inner.to_camera_info_yaml(name)
     }
@@ -1426,6 +1428,9 @@ pub struct PyCalibration {
     corners: Vec<Option<Vec<[f64; 2]>>>,
 }
 
+/// A view's pose as numpy arrays: (Rodrigues vector, translation).
+type PosePair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 #[pymethods]
 impl PyCalibration {
     /// The calibrated camera (skew 0).
@@ -1485,8 +1490,7 @@ impl PyCalibration {
     /// p_board + tvec), or None (no board, or rejected).
     #[getter]
     fn poses<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        let mut out: Vec<Option<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)>> =
-            (0..self.n_inputs).map(|_| None).collect();
+        let mut out: Vec<Option<PosePair<'py>>> = (0..self.n_inputs).map(|_| None).collect();
         for (k, &i) in self.view_index.iter().enumerate() {
             if let Some(Some(p)) = self.cal.poses.get(k) {
                 out[i] = Some((
