@@ -69,5 +69,20 @@ __all__: list[str] = [
     "sliding_windows",
     "fit_poly",
     "draw_overlay",
-    *_lane_camera.__all__,
+    # camera, calibration, synthetic camera (_lane_camera.__all__, listed out
+    # so that mypy.stubtest sees them):
+    "MONOSIM_START_POSE",
+    "Calibration",
+    "Camera",
+    "CameraMount",
+    "SynthCamera",
+    "SynthConfig",
+    "board_points",
+    "calibrate",
+    "calibrate_corners",
+    "find_chessboard_corners",
+    "ground_homography_from_board",
+    "mount_from_ground_board",
+    "read_camera_info",
 ]
+assert set(_lane_camera.__all__) <= set(__all__)
