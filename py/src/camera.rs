@@ -163,9 +163,12 @@ fn image_arg(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Img> {
         .cast::<PyArrayDyn<u8>>()
         .map_err(|_| lerr(format!("{what} must be a uint8 array")))?;
     let ro = arr.readonly();
+    // `as_slice` also succeeds on Fortran-ordered arrays (column-major
+    // bytes): only a C-contiguous buffer is copied as it is, anything else
+    // is gathered in row-major order.
     let data = match ro.as_slice() {
-        Ok(s) => s.to_vec(),
-        Err(_) => ro.as_array().iter().copied().collect(),
+        Ok(s) if ro.is_c_contiguous() => s.to_vec(),
+        _ => ro.as_array().iter().copied().collect(),
     };
     Ok(Img {
         w: w as u32,
@@ -1610,7 +1613,8 @@ fn run_calibration(
 /// Calibrates a camera from chessboard photos.
 ///
 /// ``images``: a list of ``(H, W, 3)`` (channel ``order``) or ``(H, W)``
-/// uint8 arrays, all of the same size; ``pattern``: inner corners
+/// uint8 arrays of the same size (within 1 %: the first image's size is the
+/// camera's); ``pattern``: inner corners
 /// ``(columns, rows)``; ``square``: the square size (the unit of the poses,
 /// e.g. m). Corners are found with ``find_chessboard_corners`` (images
 /// without a complete board are skipped, see ``Calibration.found``), then
@@ -1619,7 +1623,7 @@ fn run_calibration(
 /// k3 / p1, p2 at 0, ``fix_aspect`` holds fy = fx; views whose RMS exceeds
 /// ``outlier_rms_factor`` times the median (and 0.5 px) are rejected and the
 /// fit repeated; at least ``min_views`` views must remain. Errors
-/// (``LanempcError``): no images, images of different sizes or bad
+/// (``LanempcError``): no images, images whose sizes differ by more than 1 % or bad
 /// dtype/shape, too few views with a board, a board of another size, a
 /// degenerate set of views. The GIL is released.
 #[pyfunction]
@@ -1671,12 +1675,19 @@ fn calibrate(
     if imgs.is_empty() {
         return Err(lerr("images is empty: calibration needs chessboard photos"));
     }
+    // The image size only seeds the principal point (as in OpenCV), so
+    // photos a pixel or two larger or smaller than the first (the Udacity set
+    // has 1281x721 ones among 1280x720) are used as they are, like
+    // `testbed calibrate` does; the first photo's size is the camera's.
+    // Sizes that differ by more than 1 % are photos of another camera or
+    // resized ones: an error.
     let size = (imgs[0].w, imgs[0].h);
+    let close = |a: u32, b: u32| f64::from(a.abs_diff(b)) <= 0.01 * f64::from(b);
     for (i, im) in imgs.iter().enumerate() {
-        if (im.w, im.h) != size {
+        if !(close(im.w, size.0) && close(im.h, size.1)) {
             return Err(lerr(format!(
-                "images must all have the same size: images[0] is {}x{}, images[{i}] is {}x{} \
-                 (W x H px); crop or resize them, or use calibrate_corners",
+                "images must all have the same size (within 1 %): images[0] is {}x{}, images[{i}] \
+                 is {}x{} (W x H px); crop or resize them, or use calibrate_corners",
                 size.0, size.1, im.w, im.h
             )));
         }

@@ -136,6 +136,29 @@ def test_calibrate_matches_cv2_calibrate_camera():
     assert "rms_px=" in repr(cal)
 
 
+def test_calibrate_all_twenty_udacity_photos_like_the_issue_asks():
+    """Issue #7's call, ``calibrate(images, pattern=(9, 6), square=0.025)`` on
+    all 20 photos (some are 1281x721): the board is found on the 17 OpenCV
+    5.1 finds, and fx, fy, cx, cy are within 1 % of ``cv2.calibrateCamera``
+    on those photos (the committed fixture of the Rust tests), RMS no worse
+    than OpenCV's + 0.1 px."""
+    import json
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    fx = json.loads((root / "lanekit/tests/data/opencv_calibration.json").read_text())
+    imgs = [photo(n) for n in range(1, 21)]
+    cal = calibrate(imgs, pattern=(9, 6), square=0.025)
+    found = {f"calibration{n}.jpg" for n, ok in zip(range(1, 21), cal.found) if ok}
+    assert set(fx["found_files"]) <= found
+    k = np.array(fx["calibrate_camera"]["camera_matrix"])
+    c = cal.camera
+    for ours, ref in [(c.fx, k[0, 0]), (c.fy, k[1, 1]), (c.cx, k[0, 2]), (c.cy, k[1, 2])]:
+        assert abs(ours - ref) / ref < 0.01, (ours, ref)
+    assert cal.rms_px <= fx["calibrate_camera"]["rms"] + 0.1
+    assert (c.width, c.height) == (1280, 720)
+
+
 def test_calibrate_skips_photos_without_a_board():
     imgs = [photo(n) for n in (1, 2, 3, 6, 8)]
     cal = calibrate(imgs, PATTERN)
@@ -180,7 +203,7 @@ def test_calibrate_bad_input():
     with pytest.raises(LanempcError, match="empty"):
         calibrate([])
     with pytest.raises(LanempcError, match="same size"):
-        calibrate([photo(2), photo(7)])
+        calibrate([photo(2), np.ascontiguousarray(photo(7)[:600])])
     with pytest.raises(LanempcError, match="too few views"):
         calibrate([photo(2), photo(3)])
     with pytest.raises(LanempcError, match="too few views"):
