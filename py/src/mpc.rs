@@ -1251,9 +1251,9 @@ impl PyLqrConfig {
             return Err(MpcError::InvalidConfig("q must be 4 x 4".into()));
         }
         let mut q = mpc_core::nalgebra::Matrix4::<f64>::zeros();
-        for i in 0..4 {
-            for j in 0..4 {
-                q[(i, j)] = self.q[i][j];
+        for (i, row) in self.q.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                q[(i, j)] = *v;
             }
         }
         let c = LqrConfig {

@@ -423,6 +423,7 @@ impl PyVehicleParams {
     }
 
     /// The fields as a dict {name: value} (SI units, rad).
+    #[allow(clippy::wrong_self_convention)] // pymethods take &self
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for (k, v) in self.pairs() {
@@ -538,6 +539,7 @@ impl PyVehicleState {
     }
 
     /// `[x, y, yaw, v, v_y, yaw_rate, steer]` as a float64 array.
+    #[allow(clippy::wrong_self_convention)] // pymethods take &self
     fn to_array<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         PyArray1::from_slice(
             py,
@@ -1204,6 +1206,7 @@ model_class!(
         }
 
         /// Continuous-time (A (2, 2), B (2, 1)).
+        #[allow(clippy::type_complexity)]
         fn matrices<'py>(
             &self,
             py: Python<'py>,
@@ -1213,6 +1216,7 @@ model_class!(
         }
 
         /// Exact zero-order-hold discretisation (A_d, B_d) for a step of dt seconds.
+        #[allow(clippy::type_complexity)]
         fn discretize<'py>(
             &self,
             py: Python<'py>,
@@ -1287,6 +1291,7 @@ model_class!(
 
         /// Exact zero-order-hold discretisation (A_d (4, 4), B_d (4, 2)) of
         /// both inputs for a step of dt seconds.
+        #[allow(clippy::type_complexity)]
         fn discretize<'py>(
             &self,
             py: Python<'py>,
