@@ -28,19 +28,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import lanempc as LM
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 DRIVE = ROOT / "examples" / "mavlink" / "drive.py"
 RC_JSON = ROOT / "examples" / "mavlink" / "rc_config.json"
-STANDIN = HERE / "_standin"
 
 os.environ.setdefault("MAVLINK20", "1")
 
 
-def _load(name: str, path: Path, package_dir: Optional[Path] = None) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(
-        name, path, submodule_search_locations=None if package_dir is None else [str(package_dir)]
-    )
+def _load(name: str, path: Path) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, path)
     assert spec is not None and spec.loader is not None
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
@@ -48,28 +47,7 @@ def _load(name: str, path: Path, package_dir: Optional[Path] = None) -> ModuleTy
     return mod
 
 
-def _real_api() -> Optional[ModuleType]:
-    """The compiled lanempc if it has every name the bridge uses, else None."""
-    try:
-        import lanempc
-        from lanempc import lane, mpc, vehicle
-    except ImportError:
-        return None
-    names = [
-        (lane, "LanePipeline"), (lane, "PipelineConfig"), (lane, "SynthCamera"), (lane, "SynthConfig"),
-        (mpc, "Mpc"), (mpc, "MpcConfig"), (vehicle, "VehicleParams"), (vehicle, "VehicleState"),
-        (vehicle, "Path"), (vehicle, "KinematicBicycle"),
-    ]
-    return lanempc if all(hasattr(m, n) for m, n in names) else None
-
-
-LM = _real_api()
-if LM is None:
-    # Pre-merge: the lanempc Python API is not on this branch yet; use the stand-in.
-    LM = _load("lanempc_standin", STANDIN / "lanempc" / "__init__.py", STANDIN / "lanempc")
-    ENV = dict(os.environ, PYTHONPATH=str(STANDIN) + os.pathsep + os.environ.get("PYTHONPATH", ""))
-else:
-    ENV = dict(os.environ)
+ENV = dict(os.environ)
 ENV["MAVLINK20"] = "1"
 
 drive = _load("drive_under_test", DRIVE)
