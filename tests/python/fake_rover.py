@@ -108,6 +108,16 @@ class RoverConfig:
         )
 
 
+def road_offset(road: tuple[str, float], X: float, Y: float) -> float:
+    """Signed distance (m, left positive) of world point (X, Y) from the centre of
+    ``road``: ``("straight", _)`` is ``Y = 0`` along +X; ``("arc", R)`` the circle
+    through the origin heading +X with signed radius R (centre (0, R))."""
+    kind, r = road
+    if kind == "straight":
+        return Y
+    return math.copysign(1.0, r) * (abs(r) - math.hypot(X, Y - r))
+
+
 class FakeRover(threading.Thread):
     """The fake vehicle, running in a thread; ``stop()`` ends it."""
 
@@ -158,13 +168,8 @@ class FakeRover(threading.Thread):
             return [m for m in self.received if m.kind == kind]
 
     def lateral_offset(self, X: float, Y: float) -> float:
-        """Signed distance (m, left positive) of the rear axle from the road centre:
-        the road is ``Y = 0`` along +X, or the circle through the origin heading +X
-        with signed radius R (centre (0, R))."""
-        kind, r = self.cfg.road
-        if kind == "straight":
-            return Y
-        return math.copysign(1.0, r) * (abs(r) - math.hypot(X, Y - r))
+        """Signed distance (m, left positive) of the rear axle from the road centre."""
+        return road_offset(self.cfg.road, X, Y)
 
     # ---- loop --------------------------------------------------------------------
 

@@ -192,9 +192,10 @@ def write_video(path: Path, frames: list[np.ndarray], fps: float) -> None:
 
 
 def straight_road_frame(x: float, y: float, yaw: float) -> np.ndarray:
-    """A synthetic f1tenth frame of the straight road (centre line Y = 0)."""
-    cam = LM.lane.SynthCamera(LM.lane.SynthConfig.f1tenth_default())
-    return np.asarray(cam.render(x, y, yaw))
+    """A synthetic f1tenth frame of the straight road (centre line Y = 0), from
+    the camera drive.py builds."""
+    cam = drive.make_synth_camera(drive.build_parser().parse_args(["--synth-road", "straight"]))
+    return drive.render_synth(cam, x, y, yaw)
 
 
 # --------------------------------------------------------------------------------------
@@ -234,6 +235,24 @@ def test_yaw_rate_signs() -> None:
     assert drive.speed_to_thrust(5.0, 2.0) == 1.0
     with pytest.raises(ValueError):
         drive.speed_to_thrust(1.0, 0.0)
+
+
+@pytest.mark.parametrize("road", ["straight", "arc:4", "arc:-6"])
+def test_synthetic_road_is_the_fake_rovers_road(road: str) -> None:
+    # drive.py renders the road the fake Rover measures the offset from: the
+    # synthetic camera's ground truth agrees with the Rover's analytic offset.
+    cam = drive.make_synth_camera(drive.build_parser().parse_args(["--synth-road", road]))
+    rng = np.random.default_rng(3)
+    kind, r = drive.parse_road(road)
+    for _ in range(20):
+        s = rng.uniform(0.0, 8.0)
+        th = 0.0 if kind == "straight" else s / r
+        cx, cy = (s, 0.0) if kind == "straight" else (r * math.sin(th), r * (1 - math.cos(th)))
+        d = rng.uniform(-0.3, 0.3)
+        x, y = cx - d * math.sin(th), cy + d * math.cos(th)  # d to the left of the centre
+        truth = cam.lane_truth(x, y, th)
+        assert truth["lateral_offset"] == pytest.approx(d, abs=1e-6)
+        assert fake_rover.road_offset((kind, r), x, y) == pytest.approx(d, abs=1e-9)
 
 
 def test_pwm_mapping() -> None:
@@ -514,3 +533,21 @@ def test_guided_resends_at_1hz_when_frames_stall(tmp_path: Path) -> None:
     tg = run.targets()
     gaps = np.diff([m.t for m in tg])
     assert np.max(gaps) < 1.0  # >= 1 Hz
+
+
+@pytest.mark.parametrize("controller", sorted(drive.CONTROLLERS))
+def test_every_controller_steers_back_to_the_centre(controller: str) -> None:
+    # The chain drive.py runs per frame, in process: a synthetic frame 0.1 m left
+    # of the centre (heading along the road) -> lane estimate -> vehicle-frame
+    # path -> controller. Every controller must steer right (negative).
+    ns = drive.build_parser().parse_args(["--controller", controller, "--speed", "1.0"])
+    params = drive.make_vehicle_params(ns)
+    pipeline = drive.make_pipeline(ns)
+    ctrl = drive.make_controller(ns, params)
+    est = pipeline.process(straight_road_frame(0.0, 0.1, 0.0), 1.0)
+    assert drive.lanes_ok(est, True)
+    assert float(est.offset) == pytest.approx(0.1, abs=0.02)
+    path = drive.estimate_to_path(est, ns)
+    steer, speed = drive.controller_step(ctrl, drive.make_state(1.0, 0.0, 0.0), path, 1.0 / 30.0)
+    assert math.isfinite(steer) and -params.steer_max <= steer < 0.0
+    assert speed is None or math.isfinite(speed)
