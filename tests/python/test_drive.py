@@ -551,3 +551,19 @@ def test_every_controller_steers_back_to_the_centre(controller: str) -> None:
     steer, speed = drive.controller_step(ctrl, drive.make_state(1.0, 0.0, 0.0), path, 1.0 / 30.0)
     assert math.isfinite(steer) and -params.steer_max <= steer < 0.0
     assert speed is None or math.isfinite(speed)
+
+
+def test_no_vehicle_times_out_and_a_signal_stops_the_wait(tmp_path: Path) -> None:
+    port = free_udp_port()
+    base = [sys.executable, str(DRIVE), "--connect", f"udpin:127.0.0.1:{port}", "--log",
+            str(tmp_path / "x.csv")]
+    out = subprocess.run(base + ["--heartbeat-timeout", "0.5"], env=ENV, capture_output=True,
+                         text=True, timeout=30)
+    assert out.returncode == 2 and "no vehicle heartbeat" in out.stderr
+    proc = subprocess.Popen(base + ["--heartbeat-timeout", "60"], env=ENV, stderr=subprocess.PIPE,
+                            text=True)
+    assert proc.stderr is not None
+    assert "waiting for the vehicle" in proc.stderr.readline()
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=10) == 130
+    proc.stderr.close()
