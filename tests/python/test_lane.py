@@ -12,13 +12,12 @@ at least 2 px inside the image.
 import json
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
 from lanempc import LanempcError
 from lanempc import lane
-
-cv2 = pytest.importorskip("cv2")
 
 ROOT = Path(__file__).resolve().parents[2]
 ADV = sorted((ROOT / "data/udacity/CarND-Advanced-Lane-Lines/test_images").glob("*.jpg"))
@@ -413,7 +412,6 @@ def test_undistort_stage_in_the_pipeline() -> None:
     assert not cfg.has_undistort
 
 
-@pytest.mark.skipif(not hasattr(lane, "SynthCamera"), reason="no synthetic camera in this build")
 def test_pipeline_on_synthetic_frames_against_the_renderer_truth() -> None:
     cam = lane.SynthCamera(lane.SynthConfig.f1tenth_default())
     pipe = lane.LanePipeline(lane.PipelineConfig.synthetic_f1tenth())

@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+import nbclient
+import nbformat
 import pytest
 
 NOTEBOOKS = sorted((Path(__file__).resolve().parents[2] / "examples" / "notebooks").glob("*.ipynb"))
@@ -9,8 +11,6 @@ NOTEBOOKS = sorted((Path(__file__).resolve().parents[2] / "examples" / "notebook
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.name for p in NOTEBOOKS])
 def test_notebook_executes(path: Path) -> None:
-    nbformat = pytest.importorskip("nbformat")
-    nbclient = pytest.importorskip("nbclient")
     nb = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(
         nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
@@ -24,3 +24,7 @@ def test_notebook_executes(path: Path) -> None:
         if out.get("output_type") == "error"
     ]
     assert not errors
+
+
+def test_the_two_notebooks_are_there() -> None:
+    assert {p.name for p in NOTEBOOKS} >= {"01_lane_detection.ipynb", "02_mpc_vs_pid.ipynb"}
