@@ -466,12 +466,6 @@ impl PySimConfig {
         nonneg("noise_e_psi_std_rad", self.noise_e_psi_std_rad)?;
         nonneg("latency_s", self.latency_s)?;
         nonneg("sensor_noise_std", self.sensor_noise_std)?;
-        if self.reference_points > MAX_REFERENCE_POINTS {
-            return Err(Fail::Input(format!(
-                "invalid configuration: reference_points must be at most {MAX_REFERENCE_POINTS}, got {}",
-                self.reference_points
-            )));
-        }
         let cfg = TbSimConfig {
             perception,
             control_rate_hz: self.control_rate_hz,
@@ -504,9 +498,6 @@ impl PySimConfig {
         Ok(cfg)
     }
 }
-
-/// Most camera reference points (they are preallocated per frame).
-const MAX_REFERENCE_POINTS: usize = 100_000;
 
 /// `Some(v)` as `repr(v)`, `None` as `None`.
 fn opt_repr(v: Option<f64>) -> String {
@@ -681,51 +672,10 @@ struct Done {
     summary_json: String,
 }
 
-/// Most control periods of one run (the time series are preallocated).
-const MAX_STEPS: f64 = 1_000_000.0;
-/// Most plant steps per control period.
-const MAX_SUBSTEPS: f64 = 10_000.0;
-/// Highest plant rate, Hz (the steering delay line is preallocated).
-const MAX_PLANT_RATE_HZ: f64 = 100_000.0;
-
-/// Refuses runs too large to preallocate or to finish (the crate checks
-/// ranges, not sizes): more than [`MAX_STEPS`] control periods (duration ×
-/// control rate), a perception latency longer than that many periods, a plant
-/// rate above [`MAX_PLANT_RATE_HZ`] or above [`MAX_SUBSTEPS`] times the
-/// control rate.
+/// Refuses runs too large to preallocate or to finish
+/// (`testbed::sim::SimConfig::validate_for`).
 fn check_size(sc: &TbScenario, cfg: &TbSimConfig) -> Result<(), Fail> {
-    let duration = cfg.duration_s.unwrap_or(sc.duration_s);
-    let steps = duration * cfg.control_rate_hz;
-    if !(steps.is_finite() && steps <= MAX_STEPS) {
-        return Err(Fail::Input(format!(
-            "duration {duration} s at {} Hz is {steps} control periods, more than {MAX_STEPS}",
-            cfg.control_rate_hz
-        )));
-    }
-    let latency = match &cfg.perception {
-        PerceptionConfig::Truth(t) => t.latency_s,
-        PerceptionConfig::Camera(c) => c.latency_s,
-    };
-    let lag = latency * cfg.control_rate_hz;
-    if !(lag.is_finite() && lag <= MAX_STEPS) {
-        return Err(Fail::Input(format!(
-            "latency_s {latency} s at {} Hz is {lag} control periods, more than {MAX_STEPS}",
-            cfg.control_rate_hz
-        )));
-    }
-    if cfg.plant_rate_hz > MAX_PLANT_RATE_HZ {
-        return Err(Fail::Input(format!(
-            "plant_rate_hz must be at most {MAX_PLANT_RATE_HZ} Hz, got {}",
-            cfg.plant_rate_hz
-        )));
-    }
-    let sub = cfg.plant_rate_hz / cfg.control_rate_hz;
-    if !(sub.is_finite() && sub <= MAX_SUBSTEPS) {
-        return Err(Fail::Input(format!(
-            "plant_rate_hz / control_rate_hz = {sub} plant steps per period, more than {MAX_SUBSTEPS}"
-        )));
-    }
-    Ok(())
+    cfg.validate_for(sc).map_err(input_fail)
 }
 
 /// Runs `kind` (tuned, or with `knobs`) on `sc` with `cfg`, without the GIL.

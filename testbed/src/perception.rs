@@ -35,6 +35,9 @@ pub struct TruthConfig {
     pub latency_s: f64,
 }
 
+/// Most points of the camera's reference path (preallocated per frame).
+pub const MAX_REFERENCE_POINTS: usize = 100_000;
+
 /// Camera-in-the-loop perception.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraConfig {
@@ -202,9 +205,10 @@ impl PerceptionConfig {
                         c.drop_probability
                     )));
                 }
-                if c.reference_points < 4 {
+                if !(4..=MAX_REFERENCE_POINTS).contains(&c.reference_points) {
                     return Err(TestbedError::config(format!(
-                        "camera reference_points must be ≥ 4, got {}",
+                        "camera reference_points must be in [4, {MAX_REFERENCE_POINTS}] \
+                         (they are preallocated per frame), got {}",
                         c.reference_points
                     )));
                 }

@@ -161,11 +161,62 @@ impl SimConfig {
         self.perception.validate()
     }
 
+    /// [`Self::validate`] plus the sizes a run of `scenario` preallocates:
+    /// at most [`MAX_CONTROL_PERIODS`] control periods (duration × control
+    /// rate) and as many periods of perception latency, a plant rate of at
+    /// most [`MAX_PLANT_RATE_HZ`] and at most [`MAX_PLANT_SUBSTEPS`] plant
+    /// steps per control period. Values inside the ranges `validate` checks
+    /// can still ask for more memory than exists (a 1e12 s latency); this is
+    /// an error here instead of an allocation failure.
+    pub fn validate_for(&self, scenario: &Scenario) -> Result<(), TestbedError> {
+        self.validate()?;
+        let duration = self.duration_s.unwrap_or(scenario.duration_s);
+        let periods = duration * self.control_rate_hz;
+        if !(periods.is_finite() && periods <= MAX_CONTROL_PERIODS) {
+            return Err(TestbedError::config(format!(
+                "duration {duration} s at {} Hz is {periods} control periods, more than {MAX_CONTROL_PERIODS}",
+                self.control_rate_hz
+            )));
+        }
+        let latency = match &self.perception {
+            PerceptionConfig::Truth(t) => t.latency_s,
+            PerceptionConfig::Camera(c) => c.latency_s,
+        };
+        let lag = latency * self.control_rate_hz;
+        if !(lag.is_finite() && lag <= MAX_CONTROL_PERIODS) {
+            return Err(TestbedError::config(format!(
+                "latency_s {latency} s at {} Hz is {lag} control periods, more than {MAX_CONTROL_PERIODS}",
+                self.control_rate_hz
+            )));
+        }
+        if self.plant_rate_hz > MAX_PLANT_RATE_HZ {
+            return Err(TestbedError::config(format!(
+                "plant_rate_hz must be at most {MAX_PLANT_RATE_HZ} Hz, got {}",
+                self.plant_rate_hz
+            )));
+        }
+        let sub = self.plant_rate_hz / self.control_rate_hz;
+        if !(sub.is_finite() && sub <= MAX_PLANT_SUBSTEPS) {
+            return Err(TestbedError::config(format!(
+                "plant_rate_hz / control_rate_hz = {sub} plant steps per period, more than {MAX_PLANT_SUBSTEPS}"
+            )));
+        }
+        Ok(())
+    }
+
     /// The nominal speed of a run of `scenario` with this config, m/s.
     pub fn nominal_speed(&self, scenario: &Scenario) -> f64 {
         self.speed.unwrap_or_else(|| scenario.speed.nominal())
     }
 }
+
+/// Most control periods of one run, and most periods of perception latency
+/// (the time series and the latency queue are preallocated).
+pub const MAX_CONTROL_PERIODS: f64 = 1_000_000.0;
+/// Most plant steps per control period.
+pub const MAX_PLANT_SUBSTEPS: f64 = 10_000.0;
+/// Highest plant rate, Hz (the steering delay line is preallocated).
+pub const MAX_PLANT_RATE_HZ: f64 = 100_000.0;
 
 /// Runs `scenario` with the tuned controller `kind` (see [`controllers::build`]).
 pub fn run(
@@ -252,7 +303,7 @@ pub fn run_with(
     ctrl: &mut dyn Controller,
     cfg: &SimConfig,
 ) -> Result<Run, TestbedError> {
-    cfg.validate()?;
+    cfg.validate_for(scenario)?;
     scenario.validate()?;
     let params = scenario.vehicle();
     let plant = SingleTrack::try_new(params)?;

@@ -205,3 +205,31 @@ fn bad_config_is_an_error_not_a_panic() {
         ControllerKind::PurePursuit
     );
 }
+
+/// Sizes inside the ranges `validate` checks that would ask for more memory
+/// than exists are configuration errors, not allocation panics (found by the
+/// Python bindings' fuzzing: a 1e12 s truth latency).
+#[test]
+fn oversized_runs_are_config_errors_not_panics() {
+    use testbed::TestbedError;
+    let sc = Scenario::builtin("straight", Scale::Tenth).unwrap();
+    let huge_latency = SimConfig {
+        perception: PerceptionConfig::Truth(TruthConfig {
+            latency_s: 1e12,
+            ..TruthConfig::default()
+        }),
+        ..SimConfig::default()
+    };
+    let long = SimConfig {
+        duration_s: Some(1e9),
+        ..SimConfig::default()
+    };
+    let fast_plant = SimConfig {
+        plant_rate_hz: 1e9,
+        ..SimConfig::default()
+    };
+    for cfg in [huge_latency, long, fast_plant] {
+        let e = run(&sc, ControllerKind::Pid, &cfg).unwrap_err();
+        assert!(matches!(e, TestbedError::InvalidConfig(_)), "{e}");
+    }
+}
