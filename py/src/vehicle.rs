@@ -14,6 +14,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use vehicle_models::ackermann::Ackermann;
+use vehicle_models::actuators::{SpeedLimits, SteeringActuator, SteeringConfig};
 use vehicle_models::discretize::zoh;
 use vehicle_models::integrate::{euler_step, rk4_step};
 use vehicle_models::models::{
@@ -1386,6 +1387,316 @@ fn wrap_angle(a: f64) -> PyResult<f64> {
     Ok(vehicle_models::path::wrap_angle(finite(a, "a")?))
 }
 
+// ---------------------------------------------------------------- actuators
+
+/// Configuration of a `SteeringActuator` (vehicle_models::actuators).
+///
+/// - `min`, `max`: steering angle limits, rad (positive left; finite,
+///   `min < max`);
+/// - `rate_max`: steering rate magnitude limit, rad/s (> 0; `float("inf")`
+///   disables it);
+/// - `time_constant`: first-order servo lag tau, s (>= 0; 0 = no lag);
+/// - `delay_steps`: pure transport delay in calls of `SteeringActuator.step`
+///   (0 = none, at most 1e6).
+///
+/// Defaults are the f1tenth limits (+-0.4189 rad, 3.2 rad/s), no lag, no
+/// delay; `SteeringConfig.from_params(params)` takes the limits of a
+/// vehicle. Fields are read/write attributes; `validate()` checks them.
+#[pyclass(
+    module = "lanempc._lanempc",
+    name = "SteeringConfig",
+    get_all,
+    set_all,
+    from_py_object
+)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PySteeringConfig {
+    /// Minimum (rightmost) steering angle, rad (finite, < max).
+    pub min: f64,
+    /// Maximum (leftmost) steering angle, rad (finite, > min).
+    pub max: f64,
+    /// Maximum steering rate magnitude, rad/s (> 0; inf disables the limit).
+    pub rate_max: f64,
+    /// Servo first-order time constant tau, s (>= 0; 0 = no lag).
+    pub time_constant: f64,
+    /// Pure delay in calls of SteeringActuator.step (0 = none, <= 1e6).
+    pub delay_steps: i64,
+}
+
+impl From<SteeringConfig> for PySteeringConfig {
+    fn from(c: SteeringConfig) -> Self {
+        Self {
+            min: c.min,
+            max: c.max,
+            rate_max: c.rate_max,
+            time_constant: c.time_constant,
+            delay_steps: i64::try_from(c.delay_steps).unwrap_or(i64::MAX),
+        }
+    }
+}
+
+impl PySteeringConfig {
+    /// The Rust configuration, validated; LanempcError naming the first bad field.
+    pub(crate) fn inner(&self) -> PyResult<SteeringConfig> {
+        let delay_steps = usize::try_from(self.delay_steps).map_err(|_| {
+            LanempcError::new_err(format!(
+                "invalid parameter `delay_steps` = {}: must be >= 0",
+                self.delay_steps
+            ))
+        })?;
+        let c = SteeringConfig {
+            min: self.min,
+            max: self.max,
+            rate_max: self.rate_max,
+            time_constant: self.time_constant,
+            delay_steps,
+        };
+        c.validate().map_err(verr)?;
+        Ok(c)
+    }
+}
+
+#[pymethods]
+impl PySteeringConfig {
+    #[new]
+    #[pyo3(signature = (*, min=-0.4189, max=0.4189, rate_max=3.2, time_constant=0.0, delay_steps=0))]
+    fn new(min: f64, max: f64, rate_max: f64, time_constant: f64, delay_steps: i64) -> Self {
+        Self {
+            min,
+            max,
+            rate_max,
+            time_constant,
+            delay_steps,
+        }
+    }
+
+    /// Limits of a vehicle: min = steer_min, max = steer_max (rad),
+    /// rate_max = min(steer_rate_max, -steer_rate_min) (rad/s); no lag, no delay.
+    #[staticmethod]
+    fn from_params(params: PyVehicleParams) -> Self {
+        SteeringConfig::from_params(&params.inner()).into()
+    }
+
+    /// Checks the ranges documented on the fields; raises LanempcError
+    /// naming the first offending field.
+    fn validate(&self) -> PyResult<()> {
+        self.inner().map(|_| ())
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "SteeringConfig(min={:?}, max={:?}, rate_max={:?}, time_constant={:?}, delay_steps={})",
+            self.min, self.max, self.rate_max, self.time_constant, self.delay_steps
+        )
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<PySteeringConfig>()
+            .map(|o| *o.borrow() == *self)
+            .unwrap_or(false)
+    }
+}
+
+/// Steering actuator: pure delay, first-order lag, rate and angle limits
+/// (vehicle_models::actuators::SteeringActuator).
+///
+/// Each `step(command, dt)` applies, in this order: the pure delay of
+/// `delay_steps` calls (the command used now is the one given
+/// `delay_steps` calls earlier; before that the delay line holds the reset
+/// angle); the lag `tau d(delta)/dt = c - delta`, discretised exactly for a
+/// command held over the step: `delta + (c - delta)(1 - exp(-dt/tau))`;
+/// the rate limit `|change| <= rate_max dt`; the angle limit `[min, max]`.
+/// Angles in rad (positive left), times in s. Starts at angle 0 (clipped
+/// into the limits).
+#[pyclass(module = "lanempc._lanempc", name = "SteeringActuator")]
+#[derive(Clone, Debug)]
+pub struct PySteeringActuator {
+    inner: SteeringActuator,
+}
+
+#[pymethods]
+impl PySteeringActuator {
+    #[new]
+    #[pyo3(signature = (config=None))]
+    fn new(config: Option<PySteeringConfig>) -> PyResult<Self> {
+        let c = match config {
+            Some(c) => c.inner()?,
+            None => SteeringConfig::default(),
+        };
+        Ok(Self {
+            inner: SteeringActuator::new(c).map_err(verr)?,
+        })
+    }
+
+    /// Advances by `dt` seconds (finite, > 0) with the steering `command`
+    /// (rad, finite) and returns the actual angle, rad. LanempcError for a
+    /// non-finite command or bad dt; the state is unchanged then.
+    fn step(&mut self, command: f64, dt: f64) -> PyResult<f64> {
+        self.inner.try_step(command, dt).map_err(verr)
+    }
+
+    /// Current actual steering angle, rad (positive left).
+    #[getter]
+    fn angle(&self) -> f64 {
+        self.inner.angle()
+    }
+
+    /// The configuration (a copy; changing it does not change the actuator).
+    #[getter]
+    fn config(&self) -> PySteeringConfig {
+        (*self.inner.config()).into()
+    }
+
+    /// Sets the angle (rad, finite; clipped into [min, max]) and fills the
+    /// delay line with it. LanempcError for a non-finite angle.
+    #[pyo3(signature = (angle=0.0))]
+    fn reset(&mut self, angle: f64) -> PyResult<()> {
+        self.inner.reset(finite(angle, "angle")?);
+        Ok(())
+    }
+
+    /// Steering rate (rad/s) to feed a rate-input model (CommonRoad ST/KS)
+    /// over the next `dt` seconds so that its angle goes from `delta_now`
+    /// (rad) to where this actuator's lag, rate and angle limits would take
+    /// it for `command` (rad); no delay, the actuator is not changed.
+    /// |result| <= rate_max. LanempcError for non-finite arguments or dt
+    /// not finite and > 0.
+    fn rate_for_st(&self, delta_now: f64, command: f64, dt: f64) -> PyResult<f64> {
+        let delta_now = finite(delta_now, "delta_now")?;
+        let command = finite(command, "command")?;
+        let dt = positive(dt, "dt")?;
+        Ok(self.inner.rate_for_st(delta_now, command, dt))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "SteeringActuator(angle={:?}, config={})",
+            self.inner.angle(),
+            self.config().__repr__()
+        )
+    }
+}
+
+/// Longitudinal limits (vehicle_models::actuators::SpeedLimits): speed
+/// range `[v_min, v_max]` (m/s, finite, v_min < v_max; a negative v_min
+/// allows reversing) and acceleration range `[-decel_max, accel_max]`
+/// (m/s^2, both finite and > 0).
+///
+/// Defaults are the f1tenth limits (v in [-5, 20] m/s, +-9.51 m/s^2);
+/// `SpeedLimits.from_params(params)` takes v_min, v_max and accel_max (for
+/// both acceleration and deceleration, as in CommonRoad) of a vehicle.
+/// Fields are read/write attributes; `validate()` checks them, and every
+/// clamp method raises LanempcError for an invalid configuration.
+#[pyclass(
+    module = "lanempc._lanempc",
+    name = "SpeedLimits",
+    get_all,
+    set_all,
+    from_py_object
+)]
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PySpeedLimits {
+    /// Minimum speed, m/s (finite; negative allows reversing).
+    pub v_min: f64,
+    /// Maximum speed, m/s (finite, > v_min).
+    pub v_max: f64,
+    /// Maximum acceleration, m/s^2 (finite, > 0).
+    pub accel_max: f64,
+    /// Maximum deceleration magnitude, m/s^2 (finite, > 0).
+    pub decel_max: f64,
+}
+
+impl From<SpeedLimits> for PySpeedLimits {
+    fn from(l: SpeedLimits) -> Self {
+        Self {
+            v_min: l.v_min,
+            v_max: l.v_max,
+            accel_max: l.accel_max,
+            decel_max: l.decel_max,
+        }
+    }
+}
+
+impl PySpeedLimits {
+    /// The Rust limits, validated; LanempcError naming the first bad field.
+    pub(crate) fn inner(&self) -> PyResult<SpeedLimits> {
+        let l = SpeedLimits {
+            v_min: self.v_min,
+            v_max: self.v_max,
+            accel_max: self.accel_max,
+            decel_max: self.decel_max,
+        };
+        l.validate().map_err(verr)?;
+        Ok(l)
+    }
+}
+
+#[pymethods]
+impl PySpeedLimits {
+    #[new]
+    #[pyo3(signature = (*, v_min=-5.0, v_max=20.0, accel_max=9.51, decel_max=9.51))]
+    fn new(v_min: f64, v_max: f64, accel_max: f64, decel_max: f64) -> Self {
+        Self {
+            v_min,
+            v_max,
+            accel_max,
+            decel_max,
+        }
+    }
+
+    /// Limits of a vehicle: v_min, v_max (m/s); accel_max (m/s^2) for both
+    /// accel_max and decel_max.
+    #[staticmethod]
+    fn from_params(params: PyVehicleParams) -> Self {
+        SpeedLimits::from_params(&params.inner()).into()
+    }
+
+    /// Checks the ranges documented on the fields; raises LanempcError
+    /// naming the first offending field.
+    fn validate(&self) -> PyResult<()> {
+        self.inner().map(|_| ())
+    }
+
+    /// Speed `v` (m/s, finite) clipped to [v_min, v_max], m/s.
+    fn clamp_speed(&self, v: f64) -> PyResult<f64> {
+        let l = self.inner()?;
+        Ok(l.clamp_speed(finite(v, "v")?))
+    }
+
+    /// Acceleration `a` (m/s^2, finite) clipped to [-decel_max, accel_max], m/s^2.
+    fn clamp_accel(&self, a: f64) -> PyResult<f64> {
+        let l = self.inner()?;
+        Ok(l.clamp_accel(finite(a, "a")?))
+    }
+
+    /// Acceleration `a` (m/s^2) clipped as `clamp_accel` and further so that
+    /// `v + a dt` stays in [v_min, v_max] (for a speed `v` (m/s) inside the
+    /// range; `dt` in s, finite and > 0). The result is always in
+    /// [-decel_max, accel_max]. LanempcError for non-finite v or a, or bad dt.
+    fn clamp_accel_at(&self, v: f64, a: f64, dt: f64) -> PyResult<f64> {
+        let l = self.inner()?;
+        let v = finite(v, "v")?;
+        let a = finite(a, "a")?;
+        let dt = positive(dt, "dt")?;
+        Ok(l.clamp_accel_at(v, a, dt))
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "SpeedLimits(v_min={:?}, v_max={:?}, accel_max={:?}, decel_max={:?})",
+            self.v_min, self.v_max, self.accel_max, self.decel_max
+        )
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<PySpeedLimits>()
+            .map(|o| *o.borrow() == *self)
+            .unwrap_or(false)
+    }
+}
+
 /// Adds this area's classes and functions to the flat `_lanempc` module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyVehicleParams>()?;
@@ -1399,6 +1710,9 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyLinearBicycle>()?;
     m.add_class::<PyLateralErrorModel>()?;
     m.add_class::<PyAckermann>()?;
+    m.add_class::<PySteeringConfig>()?;
+    m.add_class::<PySteeringActuator>()?;
+    m.add_class::<PySpeedLimits>()?;
     m.add_function(wrap_pyfunction!(wrap_angle, m)?)?;
     Ok(())
 }

@@ -329,6 +329,66 @@ class Ackermann:
     def turning_radius(self, delta: float) -> float: ...
     def curvature(self, delta: float) -> float: ...
 
+@final
+class SteeringConfig:
+    """Steering actuator limits: min, max (rad), rate_max (rad/s), time_constant (s), delay_steps."""
+
+    min: float
+    max: float
+    rate_max: float
+    time_constant: float
+    delay_steps: int
+    def __new__(
+        cls,
+        *,
+        min: float = ...,  # -0.4189 (pyo3 renders negative defaults as ...)
+        max: float = 0.4189,
+        rate_max: float = 3.2,
+        time_constant: float = 0.0,
+        delay_steps: int = 0,
+    ) -> SteeringConfig: ...
+    @staticmethod
+    def from_params(params: VehicleParams) -> SteeringConfig: ...
+    def validate(self) -> None: ...
+    def __eq__(self, value: object, /) -> bool: ...
+
+@final
+class SteeringActuator:
+    """Steering actuator: delay, first-order lag, rate and angle limits (rad, s)."""
+
+    def __new__(cls, config: SteeringConfig | None = None) -> SteeringActuator: ...
+    def step(self, command: float, dt: float) -> float: ...
+    @property
+    def angle(self) -> float: ...
+    @property
+    def config(self) -> SteeringConfig: ...
+    def reset(self, angle: float = 0.0) -> None: ...
+    def rate_for_st(self, delta_now: float, command: float, dt: float) -> float: ...
+
+@final
+class SpeedLimits:
+    """Longitudinal limits: v_min, v_max (m/s), accel_max, decel_max (m/s^2)."""
+
+    v_min: float
+    v_max: float
+    accel_max: float
+    decel_max: float
+    def __new__(
+        cls,
+        *,
+        v_min: float = ...,  # -5.0 (pyo3 renders negative defaults as ...)
+        v_max: float = 20.0,
+        accel_max: float = 9.51,
+        decel_max: float = 9.51,
+    ) -> SpeedLimits: ...
+    @staticmethod
+    def from_params(params: VehicleParams) -> SpeedLimits: ...
+    def validate(self) -> None: ...
+    def clamp_speed(self, v: float) -> float: ...
+    def clamp_accel(self, a: float) -> float: ...
+    def clamp_accel_at(self, v: float, a: float, dt: float) -> float: ...
+    def __eq__(self, value: object, /) -> bool: ...
+
 def wrap_angle(a: float) -> float: ...
 
 # ---- vehicle: end ------------------------------------------------------------

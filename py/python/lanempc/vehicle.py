@@ -16,6 +16,9 @@ lateral offsets, yaw, steering and curvature are positive to the left.
   :class:`KinematicBicycle`, :class:`KinematicBicycleCog` (CommonRoad ST / KS
   / KS-CoG, RK4 by default), :class:`LinearBicycle`,
   :class:`LateralErrorModel` (exact zero-order-hold by default);
+- actuator models: :class:`SteeringActuator` (pure delay, first-order lag,
+  rate and angle limits; configured by :class:`SteeringConfig`) and
+  :class:`SpeedLimits` (speed and acceleration clamps);
 - :class:`Ackermann` geometry and :func:`wrap_angle`.
 """
 
@@ -29,6 +32,9 @@ from lanempc._lanempc import (
     Path,
     PathPoint,
     SingleTrack,
+    SpeedLimits,
+    SteeringActuator,
+    SteeringConfig,
     VehicleParams,
     VehicleState,
     wrap_angle,
@@ -44,6 +50,9 @@ __all__: list[str] = [
     "Path",
     "PathPoint",
     "SingleTrack",
+    "SpeedLimits",
+    "SteeringActuator",
+    "SteeringConfig",
     "VehicleParams",
     "VehicleState",
     "wrap_angle",
