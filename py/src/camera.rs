@@ -22,6 +22,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyList;
 
 use crate::errors::{detach, guard, input_err, solver_err, Fail, LanempcError};
+use crate::lane::{read_img, Img};
 
 // ---------------------------------------------------------------------------
 // Input conversion helpers.
@@ -115,73 +116,23 @@ fn parse_order(order: &str) -> PyResult<ChannelOrder> {
     }
 }
 
-/// An 8-bit image from Python: `(H, W)` grey or `(H, W, 3)` colour, copied.
-struct Img {
-    w: u32,
-    h: u32,
-    channels: usize,
-    data: Vec<u8>,
-}
-
+/// An 8-bit image from Python, `(H, W)` grey or `(H, W, 3)` colour, read
+/// (and copied to C order) by the lane area's `read_img`.
 fn image_arg(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Img> {
-    let a = obj.cast::<PyUntypedArray>().map_err(|_| {
-        lerr(format!(
-            "{what} must be a numpy uint8 array of shape (H, W) or (H, W, 3), got {}",
-            obj.get_type()
-                .name()
-                .map(|n| n.to_string())
-                .unwrap_or_else(|_| "?".into())
-        ))
-    })?;
-    let py = obj.py();
-    if !a.dtype().is_equiv_to(&numpy::dtype::<u8>(py)) {
+    let im = read_img(obj, what)?;
+    if im.three_d && im.c != 3 {
         return Err(lerr(format!(
-            "{what} must have dtype uint8, got {}",
-            a.dtype()
+            "{what} must have shape (H, W) or (H, W, 3), got (H, W, {})",
+            im.c
         )));
     }
-    let shape = a.shape().to_vec();
-    let channels = match shape.len() {
-        2 => 1,
-        3 if shape[2] == 3 => 3,
-        _ => {
-            return Err(lerr(format!(
-                "{what} must have shape (H, W) or (H, W, 3), got {shape:?}"
-            )))
-        }
-    };
-    let (h, w) = (shape[0], shape[1]);
-    if h == 0 || w == 0 {
-        return Err(lerr(format!("{what} is empty (shape {shape:?})")));
-    }
-    if h > 1 << 15 || w > 1 << 15 {
-        return Err(lerr(format!(
-            "{what} is too large (shape {shape:?}; at most 32768 px a side)"
-        )));
-    }
-    let arr = obj
-        .cast::<PyArrayDyn<u8>>()
-        .map_err(|_| lerr(format!("{what} must be a uint8 array")))?;
-    let ro = arr.readonly();
-    // `as_slice` also succeeds on Fortran-ordered arrays (column-major
-    // bytes): only a C-contiguous buffer is copied as it is, anything else
-    // is gathered in row-major order.
-    let data = match ro.as_slice() {
-        Ok(s) if ro.is_c_contiguous() => s.to_vec(),
-        _ => ro.as_array().iter().copied().collect(),
-    };
-    Ok(Img {
-        w: w as u32,
-        h: h as u32,
-        channels,
-        data,
-    })
+    Ok(im)
 }
 
 /// Grey image (OpenCV's `COLOR_BGR2GRAY` / `RGB2GRAY` weights for colour input).
 fn to_gray(img: Img, order: ChannelOrder) -> Result<GrayImage, Fail> {
     let bad = || Fail::Input("image buffer size does not match its shape".into());
-    if img.channels == 1 {
+    if img.c == 1 {
         GrayImage::from_raw(img.w, img.h, img.data).ok_or_else(bad)
     } else {
         let rgb = RgbImage::from_raw(img.w, img.h, img.data).ok_or_else(bad)?;

@@ -62,13 +62,13 @@ fn ndarray<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<Bound<'py, PyUn
 
 /// An 8-bit image copied out of numpy: `h x w x c`, interleaved, row-major.
 #[derive(Debug, Clone)]
-struct Img {
-    h: u32,
-    w: u32,
-    c: usize,
+pub(crate) struct Img {
+    pub(crate) h: u32,
+    pub(crate) w: u32,
+    pub(crate) c: usize,
     /// Whether the input was 3-D (so the output is too, even with one channel).
-    three_d: bool,
-    data: Vec<u8>,
+    pub(crate) three_d: bool,
+    pub(crate) data: Vec<u8>,
 }
 
 fn shape_text(shape: &[usize]) -> String {
@@ -77,7 +77,7 @@ fn shape_text(shape: &[usize]) -> String {
 }
 
 /// Reads a `uint8` image `(H, W)` or `(H, W, C)`; any layout (copied to C order).
-fn read_img(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Img> {
+pub(crate) fn read_img(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Img> {
     let py = obj.py();
     let a = ndarray(obj, what)?;
     let dt = a.dtype();
