@@ -93,6 +93,20 @@ fn rows_to_py<'py>(py: Python<'py>, data: Vec<f64>, k: usize) -> PyResult<Bound<
     Ok(PyArray1::from_vec(py, data).reshape([n, k])?.into_any())
 }
 
+/// Applies `f` to every row of `rows` and returns the `(N, O)` array; rows
+/// where `f` gives `None` are NaN.
+fn map_rows<'py, const I: usize, const O: usize>(
+    py: Python<'py>,
+    rows: &[[f64; I]],
+    f: impl Fn(&[f64; I]) -> Option<[f64; O]>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let mut out = Vec::with_capacity(rows.len() * O);
+    for r in rows {
+        out.extend_from_slice(&f(r).unwrap_or([f64::NAN; O]));
+    }
+    rows_to_py(py, out, O)
+}
+
 fn mat3_to_py<'py, M>(py: Python<'py>, m: &M) -> PyResult<Bound<'py, PyAny>>
 where
     M: std::ops::Index<(usize, usize), Output = f64>,
@@ -368,12 +382,7 @@ impl PyCamera {
     /// finite are NaN.
     fn project<'py>(&self, points_cam: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let pts = points3(points_cam, "points_cam")?;
-        let mut out = Vec::with_capacity(pts.len() * 2);
-        for p in &pts {
-            let q = self.inner.project(*p).unwrap_or([f64::NAN; 2]);
-            out.extend_from_slice(&q);
-        }
-        rows_to_py(points_cam.py(), out, 2)
+        map_rows(points_cam.py(), &pts, |p| self.inner.project(*p))
     }
 
     /// Back-projects distorted pixels ``(N, 2)`` to unit rays ``(N, 3)`` in
@@ -381,12 +390,7 @@ impl PyCamera {
     /// Rows where the distortion cannot be inverted (or non-finite input) are NaN.
     fn unproject<'py>(&self, pixels: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let pts = points2(pixels, "pixels")?;
-        let mut out = Vec::with_capacity(pts.len() * 3);
-        for p in &pts {
-            let q = self.inner.unproject(*p).unwrap_or([f64::NAN; 3]);
-            out.extend_from_slice(&q);
-        }
-        rows_to_py(pixels.py(), out, 3)
+        map_rows(pixels.py(), &pts, |p| self.inner.unproject(*p).ok())
     }
 
     /// Distorted pixels ``(N, 2)`` to ideal (undistorted) pixels with the same
@@ -394,29 +398,17 @@ impl PyCamera {
     /// convergence). Rows that cannot be undistorted are NaN.
     fn undistort_points<'py>(&self, pixels: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let pts = points2(pixels, "pixels")?;
-        let mut out = Vec::with_capacity(pts.len() * 2);
-        for p in &pts {
-            let q = self.inner.undistort_pixel(*p).unwrap_or([f64::NAN; 2]);
-            out.extend_from_slice(&q);
-        }
-        rows_to_py(pixels.py(), out, 2)
+        map_rows(pixels.py(), &pts, |p| self.inner.undistort_pixel(*p).ok())
     }
 
     /// Ideal (undistorted) pixels ``(N, 2)`` to distorted pixels with the same
     /// ``K`` (the inverse of ``undistort_points``). Non-finite rows stay NaN.
     fn distort_points<'py>(&self, pixels: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
         let pts = points2(pixels, "pixels")?;
-        let mut out = Vec::with_capacity(pts.len() * 2);
-        for p in &pts {
+        map_rows(pixels.py(), &pts, |p| {
             let q = self.inner.distort_pixel(*p);
-            let q = if q[0].is_finite() && q[1].is_finite() {
-                q
-            } else {
-                [f64::NAN; 2]
-            };
-            out.extend_from_slice(&q);
-        }
-        rows_to_py(pixels.py(), out, 2)
+            (q[0].is_finite() && q[1].is_finite()).then_some(q)
+        })
     }
 
     /// The camera for the image resized to ``width x height`` px (half-pixel
@@ -575,15 +567,9 @@ impl PyCameraMount {
     ) -> PyResult<Bound<'py, PyAny>> {
         self.inner.validate().map_err(lane_err)?;
         let pts = points2(points, "points")?;
-        let mut out = Vec::with_capacity(pts.len() * 2);
-        for p in &pts {
-            let q = self
-                .inner
-                .ground_to_pixel(&camera.inner, p[0], p[1])
-                .unwrap_or([f64::NAN; 2]);
-            out.extend_from_slice(&q);
-        }
-        rows_to_py(points.py(), out, 2)
+        map_rows(points.py(), &pts, |p| {
+            self.inner.ground_to_pixel(&camera.inner, p[0], p[1])
+        })
     }
 
     /// Distorted pixels ``(N, 2)`` to the ground points ``(N, 2)`` (m, vehicle
@@ -596,15 +582,9 @@ impl PyCameraMount {
     ) -> PyResult<Bound<'py, PyAny>> {
         self.inner.validate().map_err(lane_err)?;
         let pts = points2(pixels, "pixels")?;
-        let mut out = Vec::with_capacity(pts.len() * 2);
-        for p in &pts {
-            let q = self
-                .inner
-                .pixel_to_ground(&camera.inner, *p)
-                .unwrap_or([f64::NAN; 2]);
-            out.extend_from_slice(&q);
-        }
-        rows_to_py(pixels.py(), out, 2)
+        map_rows(pixels.py(), &pts, |p| {
+            self.inner.pixel_to_ground(&camera.inner, *p)
+        })
     }
 
     /// The 3x3 homography taking an ideal (undistorted) pixel of ``camera``
