@@ -29,6 +29,19 @@
 //! `(A, B)` is stabilisable and `(A, Q)` has no unobservable mode on the unit
 //! circle; `Aₖ` behaves like `(A − BK)^(2ᵏ)` and goes to zero. The iteration
 //! stops when `‖Hₖ₊₁ − Hₖ‖_F ≤ 1e-14 (1 + ‖Hₖ₊₁‖_F)` or after 64 doublings.
+//! The doubling result is then polished by at most [`NEWTON_STEPS`] Newton
+//! (Kleinman–Hewer) steps in defect-correction form: with `K` the gain of the
+//! current `P`, `A_c = A − BK` and the DARE residual
+//! `Res(P) = A_cᵀ P A_c + Kᵀ R K + Q − P`, the Stein equation
+//! `X − A_cᵀ X A_c = Res(P)` is solved (vectorised, `N² × N²` LU) and
+//! `P ← P + X`; the iterate with the smallest residual is kept. Doubling alone
+//! loses digits on weakly controllable systems, where `P` is large and
+//! `I + G H` ill-conditioned (relative residuals of about 1e-7 were seen);
+//! Newton's method converges quadratically from the doubling result and
+//! brings the residual to roundoff. See Benner & Byers, "Newton's method
+//! with exact line search for solving the algebraic Riccati equation" (1998),
+//! and Lancaster & Rodman, *Algebraic Riccati Equations* (1995), ch. 13.
+//!
 //! The solution is then accepted only if the closed loop `A − BK` is Schur
 //! stable (spectral radius < 1 − 1e-10) and the relative DARE residual
 //! ([`dare_residual`]) is at most 1e-8; otherwise [`MpcError::Numerical`] is
@@ -47,6 +60,8 @@ const MAX_ITERATIONS: usize = 64;
 const STEP_TOL: f64 = 1e-14;
 /// Largest relative DARE residual (see [`dare_residual`]) accepted.
 const RESIDUAL_TOL: f64 = 1e-8;
+/// Newton refinement steps after the doubling iteration (module docs).
+pub const NEWTON_STEPS: usize = 4;
 /// Largest accepted closed-loop spectral radius.
 const SPECTRAL_RADIUS_MAX: f64 = 1.0 - 1e-10;
 
@@ -148,7 +163,7 @@ pub fn dare<const N: usize, const M: usize>(
         " (no step convergence in the doubling iteration)"
     };
 
-    let p = h;
+    let p = refine(a, b, q, r, symmetrize(&h));
     let k = gain(a, b, r, &p)?;
     // Closed-loop stability: the stabilising solution makes A - BK Schur.
     let a_cl = a - b * k;
@@ -202,6 +217,73 @@ pub fn dare_residual<const N: usize, const M: usize>(
     let at_p = a.transpose() * p;
     let lhs = at_p * a - p - at_p * b * k + q;
     lhs.norm() / 1.0_f64.max(p.norm()).max(q.norm())
+}
+
+/// Newton (Kleinman–Hewer) polishing of a DARE approximation `p0` (module
+/// docs). Returns the iterate with the smallest relative residual; `p0` itself
+/// when no step improves it (or a step cannot be computed).
+fn refine<const N: usize, const M: usize>(
+    a: &SMatrix<f64, N, N>,
+    b: &SMatrix<f64, N, M>,
+    q: &SMatrix<f64, N, N>,
+    r: &SMatrix<f64, M, M>,
+    p0: SMatrix<f64, N, N>,
+) -> SMatrix<f64, N, N> {
+    let mut best = p0;
+    let mut best_res = dare_residual(a, b, q, r, &p0);
+    let mut p = p0;
+    for _ in 0..NEWTON_STEPS {
+        if best_res.is_nan() || best_res <= f64::EPSILON {
+            break; // at roundoff already (or NaN: nothing to polish)
+        }
+        let Ok(k) = gain(a, b, r, &p) else { break };
+        let a_cl = a - b * k;
+        let defect = symmetrize(&(a_cl.transpose() * p * a_cl + k.transpose() * r * k + q - p));
+        let Some(x) = stein_solve(&a_cl, &defect) else {
+            break;
+        };
+        let next = symmetrize(&(p + x));
+        if !next.iter().all(|v| v.is_finite()) {
+            break;
+        }
+        let res = dare_residual(a, b, q, r, &next);
+        p = next;
+        if res < best_res {
+            best = next;
+            best_res = res;
+        } else {
+            break; // no longer improving: roundoff level reached
+        }
+    }
+    best
+}
+
+/// Solves the Stein (discrete Lyapunov) equation `X − Aᵀ X A = C` by
+/// vectorisation: `(I − Aᵀ ⊗ Aᵀ) vec X = vec C`. `None` when the system is
+/// singular (an eigenvalue pair of `A` with product 1).
+fn stein_solve<const N: usize>(
+    a: &SMatrix<f64, N, N>,
+    c: &SMatrix<f64, N, N>,
+) -> Option<SMatrix<f64, N, N>> {
+    let n2 = N * N;
+    // vec is column-major: vec(X)[i + N j] = X[(i, j)].
+    // (Aᵀ X A)[(i, j)] = Σ_{k,l} A[(k, i)] X[(k, l)] A[(l, j)].
+    let m = DMatrix::from_fn(n2, n2, |row, col| {
+        let (i, j) = (row % N, row / N);
+        let (k, l) = (col % N, col / N);
+        let kron = a[(k, i)] * a[(l, j)];
+        if row == col {
+            1.0 - kron
+        } else {
+            -kron
+        }
+    });
+    let rhs = nalgebra::DVector::from_iterator(n2, c.iter().copied());
+    let x = m.lu().solve(&rhs)?;
+    if !x.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    Some(SMatrix::from_iterator(x.iter().copied()))
 }
 
 fn singular_w() -> MpcError {

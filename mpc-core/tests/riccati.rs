@@ -172,13 +172,56 @@ fn zero_q_stable_system_gives_zero_gain() {
     assert!(sol.k.norm() < 1e-14);
 }
 
+/// Regression (issue 16): a weakly controllable system on which the doubling
+/// iteration alone stopped at a relative residual of 1.7e-8 (found by the
+/// proptest below with 10^5 cases; also in `riccati.proptest-regressions`).
+/// Newton refinement must bring the residual far below the tolerance.
+#[test]
+fn weakly_controllable_system_is_refined() {
+    let a = SMatrix::<f64, 3, 3>::from_row_slice(&[
+        -1.3846794032512262,
+        -1.3795258656729636,
+        0.2263973921071368,
+        -0.9341446503504067,
+        -1.3454930607420517,
+        1.0606092903140445,
+        0.7035334814526537,
+        -1.383210480457709,
+        -0.6119083337310266,
+    ]);
+    let b = SMatrix::<f64, 3, 1>::new(
+        0.3341688190976956,
+        -0.7793981035409961,
+        -0.33239935063418025,
+    );
+    let q = SMatrix::<f64, 3, 3>::identity() * 0.1;
+    let r = Matrix1::new(0.01);
+    let sol = dare(&a, &b, &q, &r).unwrap();
+    let res = dare_residual(&a, &b, &q, &r, &sol.p);
+    // Doubling alone: about 5e-9; refined: about 8e-12 (P is large here).
+    assert!(res < 1e-10, "residual {res:e}");
+    // The stabilising solution: A - BK Schur.
+    let acl = a - b * sol.k;
+    assert!(acl.complex_eigenvalues().iter().all(|z| z.norm() < 1.0));
+}
+
 mod random {
     use super::*;
     use nalgebra::{Matrix3, Matrix3x1};
     use proptest::prelude::*;
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(200))]
+        // 200 cases in `make test`; `PROPTEST_CASES=100000` was run once with
+        // the Newton refinement (0 failures; the doubling alone failed about
+        // once in 8000 cases). Past failures are replayed first from
+        // `riccati.proptest-regressions` beside this file. Rejections (the
+        // controllability filter) are ~5 %, so allow enough of them for large
+        // case counts.
+        #![proptest_config(ProptestConfig {
+            cases: 200,
+            max_global_rejects: 1_000_000,
+            ..ProptestConfig::default()
+        })]
         /// For random controllable 3-state systems with Q ≻ 0 the stabilising
         /// solution exists: the solver must return it, with a small residual,
         /// a Schur-stable closed loop and P ⪰ Q (P = Q + Acl' P Acl + K'RK).
