@@ -13,12 +13,17 @@ speed command goes to the car either
   and thrust; ArduPilot Rover turns the thrust into a target speed, thrust x
   WP_SPEED) in GUIDED mode.
 
-Fail safe: lanes lost for ``--lost-frames`` consecutive frames, telemetry older
-than ``--stale-s``, no camera frame for ``--frame-timeout-s`` or an exception ->
-neutral command (centred steering, neutral throttle; zero speed and zero yaw rate
-in GUIDED) for ``--neutral-s``, then release (every override channel 0: control
-goes back to the RC transmitter). The overrides are also released on normal exit,
-on Ctrl-C (SIGINT) and on SIGTERM. Every cycle is logged to a CSV file.
+Fail safe: telemetry outside the car's physical range, the vehicle's heartbeat
+lost for ``--heartbeat-loss-s``, telemetry older than ``--stale-s``, no camera
+frame for ``--frame-timeout-s``, lanes not seen (status, geometric plausibility
+and frame-to-frame consistency: ``LaneGate``) for ``--lost-frames`` consecutive
+frames, or an exception -> neutral command at once (centred steering, neutral
+throttle; zero speed and zero yaw rate in GUIDED) for ``--neutral-s``, then
+release (every override channel 0: control goes back to the RC transmitter).
+It resumes only after the faults have been clear for ``--recover-s`` and stays
+released after ``--max-faults`` fail safes within 60 s. The overrides are also
+released on normal exit, on Ctrl-C (SIGINT) and on SIGTERM. Malformed MAVLink is
+dropped (``rover_link.Link.recv``). Every cycle is logged to a CSV file.
 
 Conventions (as everywhere in lanempc): SI units, radians; vehicle frame x forward,
 y left; steering, yaw rate and lateral offset positive to the LEFT. MAVLink uses
@@ -47,85 +52,43 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-# pymavlink reads this at import time: use MAVLink 2 (ArduPilot's default).
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-
-MAV = mavutil.mavlink
-
-#: ``RC_CHANNELS_OVERRIDE`` chan1..chan8: 0 releases the channel back to the RC
-#: radio (ArduPilot then uses the transmitter again).
-RC_RELEASE = 0
-#: ``RC_CHANNELS_OVERRIDE`` chan1..chan8: UINT16_MAX means "ignore this field"
-#: (keep whatever the channel had). For chan9..chan18, 0 and UINT16_MAX both mean
-#: ignore and UINT16_MAX - 1 releases; this program never overrides chan9..18 and
-#: sends 0 (ignore) there.
-RC_IGNORE = 65535
-#: ``SET_ATTITUDE_TARGET.type_mask``: 163 = 0b1010_0011 = attitude ignored (128)
-#: + bit 5 (32) + body roll rate ignored (1) + body pitch rate ignored (2); body
-#: yaw rate (4) and throttle (64) are used. ArduPilot Rover in GUIDED reads
-#: ``body_yaw_rate`` (rad/s, FRD: positive = clockwise = turn right) and
-#: ``thrust`` in [-1, 1] as a fraction of its default speed (WP_SPEED).
-TYPE_MASK_YAW_RATE_THRUST = 163
+# The bridge's own modules live next to this file.
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+# Re-exported names (RC_*, the frame conversions, Telemetry) are part of what
+# tests and users reach as drive.X.
+from rover_link import (  # noqa: E402,F401
+    MAV,
+    RC_IGNORE,
+    RC_RELEASE,
+    TYPE_MASK_YAW_RATE_THRUST,
+    Link,
+    Telemetry,
+    TelemetryLimits,
+    bicycle_yaw_rate,
+    enu_to_ned_pose,
+    left_yaw_rate_to_ned,
+    ned_to_enu_pose,
+    ned_yaw_rate_to_left,
+    speed_to_thrust,
+    wrap_angle,
+)
+from safety import (  # noqa: E402,F401
+    ACTIVE,
+    IDLE,
+    NEUTRAL,
+    RELEASED,
+    Failsafe,
+    LaneContinuity,
+    LaneGeometry,
+    LaneGeometryLimits,
+    lane_geometry_problem,
+)
 
 EXIT_OK = 0
 EXIT_ERROR = 1
 EXIT_NO_VEHICLE = 2
 EXIT_SIGINT = 130
 EXIT_SIGTERM = 143
-
-
-# --------------------------------------------------------------------------------------
-# Frames and geometry (pure functions, unit-tested)
-# --------------------------------------------------------------------------------------
-
-
-def wrap_angle(a: float) -> float:
-    """Wrap an angle (rad) to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
-
-
-def ned_to_enu_pose(north: float, east: float, yaw_ned: float) -> tuple[float, float, float]:
-    """Pose from MAVLink NED to the library's world frame.
-
-    MAVLink ``LOCAL_POSITION_NED`` gives ``x`` north and ``y`` east (m), ``ATTITUDE``
-    gives ``yaw`` clockwise from north (rad). lanempc's world frame is ENU-like:
-    X east, Y north (m), yaw counter-clockwise from +X (east), so a car heading
-    north has ENU yaw +pi/2 and NED yaw 0. Returns ``(X, Y, yaw)`` (m, m, rad in
-    [-pi, pi)).
-    """
-    return float(east), float(north), wrap_angle(math.pi / 2.0 - yaw_ned)
-
-
-def enu_to_ned_pose(x: float, y: float, yaw_enu: float) -> tuple[float, float, float]:
-    """Inverse of :func:`ned_to_enu_pose`: ``(north, east, yaw_ned)`` (m, m, rad)."""
-    return float(y), float(x), wrap_angle(math.pi / 2.0 - yaw_enu)
-
-
-def ned_yaw_rate_to_left(yawspeed: float) -> float:
-    """``ATTITUDE.yawspeed`` (rad/s, about body z down: clockwise positive) to the
-    left-positive (counter-clockwise) yaw rate of the vehicle frame."""
-    return -float(yawspeed)
-
-
-def left_yaw_rate_to_ned(yaw_rate: float) -> float:
-    """Left-positive yaw rate (rad/s) to MAVLink body FRD (clockwise positive)."""
-    return -float(yaw_rate)
-
-
-def bicycle_yaw_rate(speed: float, steer: float, wheelbase: float) -> float:
-    """Kinematic bicycle yaw rate v tan(delta) / L (rad/s, left positive) for speed
-    ``speed`` (m/s), front-wheel angle ``steer`` (rad, left positive) and wheelbase
-    ``wheelbase`` (m)."""
-    return speed * math.tan(steer) / wheelbase
-
-
-def speed_to_thrust(speed: float, wp_speed: float) -> float:
-    """GUIDED ``SET_ATTITUDE_TARGET.thrust`` for a target speed (m/s): ArduPilot Rover
-    sets target speed = thrust x WP_SPEED, thrust clipped to [-1, 1]."""
-    if not (wp_speed > 0.0):
-        raise ValueError(f"wp_speed must be > 0 m/s, got {wp_speed}")
-    return max(-1.0, min(1.0, speed / wp_speed))
 
 
 # --------------------------------------------------------------------------------------
@@ -255,267 +218,6 @@ class RcConfig:
         return ch
 
 
-# --------------------------------------------------------------------------------------
-# Telemetry (filled by the receiver thread)
-# --------------------------------------------------------------------------------------
-
-
-class Telemetry:
-    """Latest vehicle telemetry with reception times (``time.monotonic()``, s)."""
-
-    def __init__(self) -> None:
-        self.lock = threading.Lock()
-        self.groundspeed = 0.0  # m/s, VFR_HUD.groundspeed
-        self.t_vfr: Optional[float] = None
-        self.yaw_ned = 0.0  # rad, ATTITUDE.yaw (clockwise from north)
-        self.yawspeed_ned = 0.0  # rad/s, ATTITUDE.yawspeed (clockwise positive)
-        self.t_att: Optional[float] = None
-        self.north = 0.0  # m, LOCAL_POSITION_NED.x
-        self.east = 0.0  # m, LOCAL_POSITION_NED.y
-        self.t_pos: Optional[float] = None
-        self.t_hb: Optional[float] = None
-        self.custom_mode = -1
-        self.acks: dict[int, int] = {}  # command id -> MAV_RESULT
-        self.params: dict[str, float] = {}
-
-    def handle(self, msg: Any) -> None:
-        t = time.monotonic()
-        kind = msg.get_type()
-        with self.lock:
-            if kind == "VFR_HUD":
-                self.groundspeed = float(msg.groundspeed)
-                self.t_vfr = t
-            elif kind == "ATTITUDE":
-                self.yaw_ned = float(msg.yaw)
-                self.yawspeed_ned = float(msg.yawspeed)
-                self.t_att = t
-            elif kind == "LOCAL_POSITION_NED":
-                self.north = float(msg.x)
-                self.east = float(msg.y)
-                self.t_pos = t
-            elif kind == "HEARTBEAT" and msg.type != MAV.MAV_TYPE_GCS:
-                self.t_hb = t
-                self.custom_mode = int(msg.custom_mode)
-            elif kind == "COMMAND_ACK":
-                self.acks[int(msg.command)] = int(msg.result)
-            elif kind == "PARAM_VALUE":
-                pid = msg.param_id
-                if isinstance(pid, bytes):
-                    pid = pid.decode("ascii", "replace")
-                self.params[pid.rstrip("\x00")] = float(msg.param_value)
-
-    def age(self, need_position: bool, now: Optional[float] = None) -> float:
-        """Age (s) of the oldest telemetry the loop needs (VFR_HUD, ATTITUDE, and
-        LOCAL_POSITION_NED with the synthetic camera); inf before the first one."""
-        now = time.monotonic() if now is None else now
-        with self.lock:
-            ts = [self.t_vfr, self.t_att] + ([self.t_pos] if need_position else [])
-        known = [t for t in ts if t is not None]
-        if len(known) < len(ts):
-            return math.inf
-        return now - min(known)
-
-    def state(self) -> tuple[float, float]:
-        """``(speed m/s, yaw rate rad/s left positive)``."""
-        with self.lock:
-            return self.groundspeed, ned_yaw_rate_to_left(self.yawspeed_ned)
-
-    def pose_enu(self) -> tuple[float, float, float]:
-        """``(X east m, Y north m, yaw rad CCW from east)`` from the latest telemetry."""
-        with self.lock:
-            return ned_to_enu_pose(self.north, self.east, self.yaw_ned)
-
-
-# --------------------------------------------------------------------------------------
-# MAVLink link
-# --------------------------------------------------------------------------------------
-
-
-class Link:
-    """A pymavlink connection as a GCS (system id 255 by default: ArduPilot only
-    accepts RC overrides from SYSID_MYGCS, 255 by default)."""
-
-    def __init__(self, url: str, baud: int, source_system: int, source_component: int) -> None:
-        self.conn = mavutil.mavlink_connection(
-            url, baud=baud, source_system=source_system, source_component=source_component
-        )
-        self.send_lock = threading.Lock()
-        self.target_system = 1
-        self.target_component = 1
-        self.telemetry = Telemetry()
-        self.vehicle_type: Optional[int] = None
-        self._stop = threading.Event()
-        self._rx: Optional[threading.Thread] = None
-        self._hb: Optional[threading.Thread] = None
-        self.rx_error: Optional[BaseException] = None
-        self.t0 = time.monotonic()
-
-    def heartbeat(self) -> None:
-        """Send one GCS heartbeat."""
-        with self.send_lock:
-            self.conn.mav.heartbeat_send(
-                MAV.MAV_TYPE_GCS, MAV.MAV_AUTOPILOT_INVALID, 0, 0, MAV.MAV_STATE_ACTIVE
-            )
-
-    def wait_vehicle(self, timeout: float, stop: Callable[[], bool] = lambda: False) -> bool:
-        """Wait (s) for an autopilot's heartbeat, sending GCS heartbeats at 1 Hz
-        meanwhile (so that a ``udpout:`` vehicle learns where to send); gives up
-        early when ``stop()`` turns true (a signal)."""
-        deadline = time.monotonic() + timeout
-        next_hb = 0.0
-        while time.monotonic() < deadline and not stop():
-            if time.monotonic() >= next_hb:
-                try:
-                    self.heartbeat()
-                except OSError:
-                    pass  # udpin: nobody to send to yet
-                next_hb = time.monotonic() + 1.0
-            msg = self.conn.recv_match(blocking=True, timeout=0.2)
-            if msg is None:
-                continue
-            self.telemetry.handle(msg)
-            if (
-                msg.get_type() == "HEARTBEAT"
-                and msg.type != MAV.MAV_TYPE_GCS
-                and msg.autopilot != MAV.MAV_AUTOPILOT_INVALID
-            ):
-                self.target_system = msg.get_srcSystem()
-                self.target_component = msg.get_srcComponent()
-                self.vehicle_type = int(msg.type)
-                self.conn.target_system = self.target_system
-                self.conn.target_component = self.target_component
-                return True
-        return False
-
-    def start(self) -> None:
-        """Start the receiver thread and the 1 Hz GCS heartbeat thread."""
-        self._rx = threading.Thread(target=self._receive, name="mavlink-rx", daemon=True)
-        self._hb = threading.Thread(target=self._heartbeats, name="gcs-heartbeat", daemon=True)
-        self._rx.start()
-        self._hb.start()
-
-    def stop(self) -> None:
-        self._stop.set()
-        for t in (self._hb, self._rx):
-            if t is not None:
-                t.join(timeout=1.0)
-
-    def _receive(self) -> None:
-        try:
-            while not self._stop.is_set():
-                msg = self.conn.recv_match(blocking=True, timeout=0.05)
-                if msg is not None and msg.get_srcSystem() == self.target_system:
-                    self.telemetry.handle(msg)
-        except BaseException as e:  # noqa: BLE001 - reported to the main loop
-            self.rx_error = e
-
-    def _heartbeats(self) -> None:
-        next_t = time.monotonic()
-        while not self._stop.is_set():
-            try:
-                self.heartbeat()
-            except OSError:
-                pass
-            next_t += 1.0
-            self._stop.wait(max(0.0, next_t - time.monotonic()))
-
-    def command_long(self, command: int, *params: float) -> None:
-        p = list(params) + [0.0] * (7 - len(params))
-        with self.send_lock:
-            self.conn.mav.command_long_send(
-                self.target_system, self.target_component, command, 0, *p
-            )
-
-    def command_acked(self, command: int, *params: float, timeout: float = 1.5, tries: int = 3) -> Optional[int]:
-        """Send a COMMAND_LONG and wait for its COMMAND_ACK (needs the receiver
-        thread). Returns the MAV_RESULT or None without an answer."""
-        for _ in range(tries):
-            with self.telemetry.lock:
-                self.telemetry.acks.pop(command, None)
-            self.command_long(command, *params)
-            deadline = time.monotonic() + timeout / tries
-            while time.monotonic() < deadline:
-                with self.telemetry.lock:
-                    if command in self.telemetry.acks:
-                        return self.telemetry.acks[command]
-                time.sleep(0.01)
-        return None
-
-    def set_message_interval(self, msg_id: int, rate_hz: float) -> Optional[int]:
-        """MAV_CMD_SET_MESSAGE_INTERVAL: param1 message id, param2 interval (us)."""
-        return self.command_acked(
-            MAV.MAV_CMD_SET_MESSAGE_INTERVAL, float(msg_id), 1e6 / rate_hz
-        )
-
-    def set_mode(self, name: str) -> Optional[int]:
-        """Request a flight mode by name (ArduPilot Rover names: MANUAL, ACRO,
-        GUIDED, HOLD, ...) with MAV_CMD_DO_SET_MODE."""
-        mapping = mavutil.mode_mapping_bynumber(self.vehicle_type or MAV.MAV_TYPE_GROUND_ROVER)
-        if mapping is None:
-            raise ValueError("no mode mapping for this vehicle type")
-        by_name = {v: k for k, v in mapping.items()}
-        if name.upper() not in by_name:
-            raise ValueError(f"unknown mode {name!r}; known: {sorted(by_name)}")
-        return self.command_acked(
-            MAV.MAV_CMD_DO_SET_MODE,
-            float(MAV.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
-            float(by_name[name.upper()]),
-        )
-
-    def arm(self) -> Optional[int]:
-        return self.command_acked(MAV.MAV_CMD_COMPONENT_ARM_DISARM, 1.0)
-
-    def read_param(self, name: str, timeout: float = 2.0) -> Optional[float]:
-        """PARAM_REQUEST_READ by name; the value or None without an answer."""
-        with self.telemetry.lock:
-            self.telemetry.params.pop(name, None)
-        with self.send_lock:
-            self.conn.mav.param_request_read_send(
-                self.target_system, self.target_component, name.encode("ascii"), -1
-            )
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self.telemetry.lock:
-                if name in self.telemetry.params:
-                    return self.telemetry.params[name]
-            time.sleep(0.01)
-        return None
-
-    def rc_override(self, chan1_8: list[int]) -> None:
-        """RC_CHANNELS_OVERRIDE with chan1..8 as given (0 = release, 65535 = ignore)
-        and chan9..18 = 0 (ignore)."""
-        with self.send_lock:
-            self.conn.mav.rc_channels_override_send(
-                self.target_system, self.target_component, *chan1_8
-            )
-
-    def rc_release(self) -> None:
-        """Release every channel (chan1..8 = 0) back to the RC radio."""
-        self.rc_override([RC_RELEASE] * 8)
-
-    def attitude_target(self, yaw_rate_ned: float, thrust: float) -> None:
-        """SET_ATTITUDE_TARGET, type mask 163: body yaw rate (rad/s, FRD) + thrust."""
-        ms = int((time.monotonic() - self.t0) * 1000) & 0xFFFFFFFF
-        with self.send_lock:
-            self.conn.mav.set_attitude_target_send(
-                ms,
-                self.target_system,
-                self.target_component,
-                TYPE_MASK_YAW_RATE_THRUST,
-                [1.0, 0.0, 0.0, 0.0],
-                0.0,
-                0.0,
-                float(yaw_rate_ned),
-                float(thrust),
-            )
-
-    def close(self) -> None:
-        self.stop()
-        try:
-            self.conn.close()
-        except Exception:  # noqa: BLE001
-            pass
-
 
 # --------------------------------------------------------------------------------------
 # lanempc integration (the only place that touches the lanempc API)
@@ -611,9 +313,62 @@ def render_synth(camera: Any, x: float, y: float, yaw: float) -> np.ndarray:
     return np.asarray(camera.render(x, y, yaw))
 
 
-def lanes_ok(estimate: Any, accept_one_side: bool) -> bool:
-    status = str(estimate.status)
-    return status == "ok" or (accept_one_side and status == "one_side")
+def estimate_geometry(estimate: Any) -> LaneGeometry:
+    """The rear-axle lane geometry a ``LaneEstimate`` claims."""
+    return LaneGeometry(
+        width=float(estimate.lane_width),
+        offset=float(estimate.offset),
+        heading=float(estimate.heading),
+        curvature=float(estimate.curvature),
+    )
+
+
+class LaneGate:
+    """Decides whether a lane estimate may steer the car: its status (``ok``, or
+    ``one_side`` with ``accept_one_side``), a geometry a real lane can have
+    (:func:`safety.lane_geometry_problem`) and consistency with the previous
+    frame given the car's motion (:class:`safety.LaneContinuity`). Random-noise
+    frames fail at least one of them (tests/python/test_drive_safety.py)."""
+
+    def __init__(self, pipeline: Any, accept_one_side: bool) -> None:
+        cfg = pipeline.config
+        self.pipeline = pipeline
+        self.accept_one_side = accept_one_side
+        self.limits = LaneGeometryLimits(
+            width_min=float(cfg.lane_width_min),
+            width_max=float(cfg.lane_width_max),
+            max_curvature=float(cfg.max_curvature),
+        )
+        self.continuity = LaneContinuity()
+
+    def reset(self) -> None:
+        self.continuity.reset()
+
+    def problem(self, estimate: Any, dt: float, speed: float, yaw_rate: float) -> str:
+        """Why ``estimate`` must not be used ("" when it may). ``dt`` (s) since the
+        previous frame, ``speed`` (m/s), ``yaw_rate`` (rad/s, left positive)."""
+        status = str(estimate.status)
+        usable = status == "ok" or (self.accept_one_side and status == "one_side")
+        geom = estimate_geometry(estimate) if status in ("ok", "one_side") else None
+        jump = self.continuity.check(geom, dt, speed, yaw_rate)
+        if not usable:
+            return status
+        assert geom is not None
+        return lane_geometry_problem(geom, self.limits, line_fill(self.pipeline)) or jump
+
+
+def lane_problem(estimate: Any, pipeline: Any, accept_one_side: bool) -> str:
+    """One frame's verdict of a fresh :class:`LaneGate` (no continuity check)."""
+    return LaneGate(pipeline, accept_one_side).problem(estimate, 0.0, 0.0, 0.0)
+
+
+def line_fill(pipeline: Any) -> float:
+    """Fraction of the valid bird's-eye pixels the threshold kept (0..1): painted
+    lines cover a few percent of the road, texture noise much more."""
+    binary = np.asarray(pipeline.binary)
+    valid = np.asarray(pipeline.valid_mask)
+    n = int(np.count_nonzero(valid))
+    return float(np.count_nonzero(binary[valid > 0])) / n if n else 1.0
 
 
 # --------------------------------------------------------------------------------------
@@ -713,63 +468,6 @@ def open_video(spec: str, args: argparse.Namespace) -> tuple[Callable[[], Option
     return read, not is_device, cap
 
 
-# --------------------------------------------------------------------------------------
-# Fail safe
-# --------------------------------------------------------------------------------------
-
-IDLE = "idle"  # not commanding (start, or released and waiting for good conditions)
-ACTIVE = "active"  # commanding from the controller
-NEUTRAL = "neutral"  # fail safe: neutral command for --neutral-s
-RELEASED = "released"  # fail safe done: overrides released, nothing sent
-
-
-class Failsafe:
-    """The fail-safe state machine (pure logic, times in s).
-
-    idle --(fresh telemetry, frames, lanes seen for ``recover_frames`` frames)--> active
-    active --(any trigger)--> neutral --(after ``neutral_s``)--> released
-    released --(as idle, unless ``no_recover``)--> active
-    """
-
-    def __init__(self, neutral_s: float, recover_frames: int, no_recover: bool) -> None:
-        self.state = IDLE
-        self.reason = ""
-        self.t_neutral = 0.0
-        self.neutral_s = neutral_s
-        self.recover_frames = recover_frames
-        self.no_recover = no_recover
-        self.good_frames = 0
-        self.released_once = False
-
-    def update(self, now: float, trigger: str, lanes_seen: Optional[bool]) -> str:
-        """Advance. ``trigger``: non-empty reason when a fail-safe condition holds;
-        ``lanes_seen``: True/False on a new frame, None without one. Returns the
-        transition taken ("" if none): "engage", "failsafe", "release"."""
-        if trigger:
-            self.good_frames = 0
-        if self.state == ACTIVE and trigger:
-            self.state, self.reason, self.t_neutral = NEUTRAL, trigger, now
-            return "failsafe"
-        if self.state == NEUTRAL:
-            if now - self.t_neutral >= self.neutral_s:
-                self.state, self.good_frames, self.released_once = RELEASED, 0, True
-                return "release"
-            return ""
-        if self.state in (IDLE, RELEASED):
-            if lanes_seen is not None:
-                self.good_frames = self.good_frames + 1 if (lanes_seen and not trigger) else 0
-            if trigger or (self.state == RELEASED and self.no_recover):
-                return ""
-            if self.good_frames >= self.recover_frames:
-                self.state, self.reason = ACTIVE, ""
-                return "engage"
-        return ""
-
-    def force(self, now: float, reason: str) -> None:
-        """Enter the neutral phase now (exit, signal, exception) if commanding."""
-        if self.state == ACTIVE:
-            self.state, self.reason, self.t_neutral = NEUTRAL, reason, now
-
 
 # --------------------------------------------------------------------------------------
 # The program
@@ -779,6 +477,7 @@ LOG_FIELDS = [
     "t_s",
     "frame",
     "lane_status",
+    "lane_check",
     "offset_m",
     "heading_rad",
     "steer_cmd_rad",
@@ -811,8 +510,15 @@ class Driver:
         if self.rc is not None and args.max_steer is None:
             self.max_steer = min(self.max_steer, self.rc.max_steer)
         self.pipeline = make_pipeline(args)
+        self.gate = LaneGate(self.pipeline, args.accept_one_side)
         self.controller = make_controller(args, self.params)
-        self.fs = Failsafe(args.neutral_s, args.recover_frames, args.no_recover)
+        self.fs = Failsafe(
+            args.neutral_s,
+            args.recover_frames,
+            args.no_recover,
+            recover_s=args.recover_s,
+            max_faults=args.max_faults,
+        )
         self.stop_reason = ""
         self.lost = 0
         self.steer = 0.0
@@ -883,22 +589,18 @@ class Driver:
         est: Any = None
         if item is not None:
             index, t_frame, frame = item
-            self.t_last_frame = t_frame
             est = self.pipeline.process(frame, speed)
-            lanes_seen = lanes_ok(est, a.accept_one_side)
-            row.update(frame=index, lane_status=str(est.status))
+            dt_frame = t_frame - self.t_last_frame if self.t_last_frame is not None else 0.0
+            problem = self.gate.problem(est, dt_frame, speed, yaw_rate)
+            self.t_last_frame = t_frame
+            lanes_seen = not problem
+            row.update(frame=index, lane_status=str(est.status), lane_check=problem)
             self.lost = 0 if lanes_seen else self.lost + 1
             if lanes_seen:
                 row.update(offset_m=float(est.offset), heading_rad=float(est.heading))
         if self.link.rx_error is not None:
             raise RuntimeError("MAVLink receiver failed") from self.link.rx_error
-        trigger = ""
-        if age > a.stale_s:
-            trigger = "telemetry_stale"
-        elif self.t_last_frame is None or now - self.t_last_frame > a.frame_timeout_s:
-            trigger = "no_frames" if self.t_last_frame is not None else "no_frames_yet"
-        elif self.lost >= a.lost_frames:
-            trigger = "lanes_lost"
+        trigger = self.fault(now, age)
         transition = self.fs.update(now, trigger, lanes_seen)
         new_cmd = False
         if self.fs.state == ACTIVE and lanes_seen:
@@ -934,6 +636,23 @@ class Driver:
         )
         self.log.writerow(row)
         self.log_file.flush()
+
+    def fault(self, now: float, age: float) -> str:
+        """The fail-safe condition that holds now ("" when none), most serious first."""
+        a = self.args
+        tel = self.link.telemetry
+        bad = tel.implausible()
+        if bad:
+            return "telemetry_implausible"
+        if tel.heartbeat_age(now) > a.heartbeat_loss_s:
+            return "heartbeat_lost"
+        if age > a.stale_s:
+            return "telemetry_stale"
+        if self.t_last_frame is None or now - self.t_last_frame > a.frame_timeout_s:
+            return "no_frames" if self.t_last_frame is not None else "no_frames_yet"
+        if self.lost >= a.lost_frames:
+            return "lanes_lost"
+        return ""
 
     def shutdown(self, reason: str) -> None:
         """Neutral (if commanding) for --neutral-s, then release; always releases."""
@@ -1059,13 +778,26 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_argument_group("fail safe")
     g.add_argument("--lost-frames", type=int, default=5,
                    help="fail safe after this many consecutive frames without lanes")
-    g.add_argument("--stale-s", type=float, default=0.5, help="fail safe when telemetry is older than this (s)")
+    g.add_argument("--stale-s", type=float, default=0.15,
+                   help="fail safe when telemetry is older than this (s; at least 3 telemetry periods)")
+    g.add_argument("--heartbeat-loss-s", type=float, default=1.5,
+                   help="fail safe when the vehicle's 1 Hz HEARTBEAT is older than this (s; > 1)")
+    g.add_argument("--telemetry-max-speed", type=float, default=None,
+                   help="largest plausible groundspeed (m/s; default 1.5 x the --vehicle top speed); "
+                        "beyond it the telemetry is a fault")
+    g.add_argument("--telemetry-max-yaw-rate", type=float, default=None,
+                   help="largest plausible |yaw rate| (rad/s; default 1.5 x the kinematic yaw rate at "
+                        "top speed and full lock, at least 2)")
     g.add_argument("--frame-timeout-s", type=float, default=1.0,
                    help="fail safe when no camera frame arrived for this long (s)")
-    g.add_argument("--neutral-s", type=float, default=0.5,
+    g.add_argument("--neutral-s", type=float, default=0.25,
                    help="how long the fail safe sends the neutral command before releasing (s)")
     g.add_argument("--recover-frames", type=int, default=5,
                    help="after a fail safe, resume commanding after this many consecutive good frames")
+    g.add_argument("--recover-s", type=float, default=1.0,
+                   help="after a fail safe, resume only once every fault has been clear this long (s)")
+    g.add_argument("--max-faults", type=int, default=3,
+                   help="after this many fail safes within 60 s, stay released (no flapping)")
     g.add_argument("--no-recover", action="store_true", help="stay released after a fail safe")
 
     g = p.add_argument_group("run")
@@ -1077,13 +809,31 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def telemetry_limits(args: argparse.Namespace) -> TelemetryLimits:
+    """The physical range of the telemetry: from the options, else from the
+    ``--vehicle`` preset (top speed, steering limit, wheelbase)."""
+    p = make_vehicle_params(args)
+    d = TelemetryLimits.for_car(float(p.v_max), float(p.steer_max), float(p.wheelbase))
+    return TelemetryLimits(
+        args.telemetry_max_speed if args.telemetry_max_speed is not None else d.max_speed,
+        args.telemetry_max_yaw_rate if args.telemetry_max_yaw_rate is not None else d.max_yaw_rate,
+    )
+
+
 def validate_args(args: argparse.Namespace) -> None:
     checks = [
         (args.fps > 0, "--fps must be > 0 Hz"),
         (args.telemetry_hz > 0, "--telemetry-hz must be > 0 Hz"),
         (args.keepalive_hz >= 1.0, "--keepalive-hz must be >= 1 Hz"),
         (args.lost_frames >= 1, "--lost-frames must be >= 1"),
-        (args.stale_s > 0, "--stale-s must be > 0 s"),
+        (args.stale_s >= 3.0 / args.telemetry_hz if args.telemetry_hz > 0 else False,
+         "--stale-s must be >= 3 telemetry periods (3 / --telemetry-hz)"),
+        (args.heartbeat_loss_s > 1.0, "--heartbeat-loss-s must be > 1 s (heartbeats come at 1 Hz)"),
+        (args.telemetry_max_speed is None or args.telemetry_max_speed > 0, "--telemetry-max-speed must be > 0"),
+        (args.telemetry_max_yaw_rate is None or args.telemetry_max_yaw_rate > 0,
+         "--telemetry-max-yaw-rate must be > 0"),
+        (args.recover_s >= 0, "--recover-s must be >= 0 s"),
+        (args.max_faults >= 1, "--max-faults must be >= 1"),
         (args.frame_timeout_s > 0, "--frame-timeout-s must be > 0 s"),
         (args.neutral_s >= 0, "--neutral-s must be >= 0 s"),
         (args.recover_frames >= 1, "--recover-frames must be >= 1"),
@@ -1117,7 +867,8 @@ def main(argv: Optional[list[str]] = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
 
-    link = Link(args.connect, args.baud, args.source_system, args.source_component)
+    link = Link(args.connect, args.baud, args.source_system, args.source_component,
+                limits=telemetry_limits(args))
     say(f"waiting for the vehicle on {args.connect} ...")
     if not link.wait_vehicle(args.heartbeat_timeout, lambda: bool(stop["reason"])):
         say("no vehicle heartbeat")
@@ -1169,7 +920,7 @@ def main(argv: Optional[list[str]] = None) -> int:
             source = FrameSource(slot, args.fps, read, paced=paced)
         source.start()
         t_end = None if args.duration is None else time.monotonic() + args.duration
-        tick = min(0.05, 0.5 / args.keepalive_hz)
+        tick = min(0.02, 0.5 / args.keepalive_hz)  # fault detection within one tick
         last_status = 0.0
         while True:
             if stop["reason"]:

@@ -138,6 +138,7 @@ class FakeRover(threading.Thread):
         self.next_send: dict[int, float] = {}
         self.streaming = True
         self.nan_position = False
+        self.reported_speed: Optional[float] = None  # VFR_HUD.groundspeed override
         self.lock = threading.Lock()
         self.received: list[Received] = []
         self.truth: list[tuple[float, float, float, float, float, float]] = []  # t,X,Y,yaw,v,offset
@@ -162,6 +163,11 @@ class FakeRover(threading.Thread):
     def send_nan_position(self) -> None:
         """Report a NaN position from now on (a broken estimator)."""
         self.nan_position = True
+
+    def report_speed(self, v: Optional[float]) -> None:
+        """Report this groundspeed (m/s) in VFR_HUD from now on (None: the true
+        speed): absurd telemetry such as 1e30."""
+        self.reported_speed = v
 
     def messages(self, kind: str) -> list[Received]:
         with self.lock:
@@ -300,7 +306,8 @@ class FakeRover(threading.Thread):
             ms = int((now - self.t0) * 1000)
             if mid == MAV.MAVLINK_MSG_ID_VFR_HUD:
                 heading = int(round(math.degrees(yaw_ned))) % 360
-                self.conn.mav.vfr_hud_send(abs(v), abs(v), heading, 0, 0.0, 0.0)
+                gs = abs(v) if self.reported_speed is None else self.reported_speed
+                self.conn.mav.vfr_hud_send(abs(v), gs, heading, 0, 0.0, 0.0)
             elif mid == MAV.MAVLINK_MSG_ID_ATTITUDE:
                 self.conn.mav.attitude_send(ms, 0.0, 0.0, yaw_ned, 0.0, 0.0, -self.yaw_rate())
             elif mid == MAV.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
