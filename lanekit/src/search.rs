@@ -219,32 +219,28 @@ impl PolyFitter {
         if !(y.is_finite() && x.is_finite()) {
             return;
         }
+        self.push_run(y, x, 1, 0.0);
+    }
+
+    /// Adds `n` samples sharing the abscissa `y` through their mean `mean`
+    /// and the sum of squares `ss = Σ (x_i − mean)²`: the least-squares
+    /// problem of the `n` samples is the one row `√n (p(y) − mean)` plus the
+    /// constant `ss`, so this is [`Self::push`] of each sample in exact
+    /// arithmetic (one rotation instead of `n`).
+    fn push_run(&mut self, y: f64, mean: f64, n_samples: usize, ss: f64) {
         let n = self.degree + 1;
         let t = (y - self.centre) / self.half_range;
+        let sw = (n_samples as f64).sqrt();
         let mut row = [0.0; MAX_DEGREE + 2];
-        let mut p = 1.0;
+        let mut p = sw;
         for v in row.iter_mut().take(n) {
             *v = p;
             p *= t;
         }
-        row[n] = x;
-        for k in 0..n {
-            let b = row[k];
-            if b == 0.0 {
-                continue;
-            }
-            let a = self.r[k][k];
-            let h = a.hypot(b);
-            let (c, s) = (a / h, b / h);
-            for j in k..=n {
-                let rk = self.r[k][j];
-                let rj = row[j];
-                self.r[k][j] = c * rk + s * rj;
-                row[j] = -s * rk + c * rj;
-            }
-        }
-        self.rss += row[n] * row[n];
-        self.count += 1;
+        row[n] = sw * mean;
+        givens_row(&mut self.r, &mut row, n);
+        self.rss += row[n] * row[n] + ss;
+        self.count += n_samples;
     }
 
     /// Number of samples pushed.
@@ -348,10 +344,55 @@ pub fn fit_pixels(pixels: &[[u32; 2]], degree: usize) -> Result<Poly, LaneError>
     let (lo, hi) = pixel_row_span(pixels)
         .ok_or_else(|| LaneError::Numerical("fit_pixels: no pixels".into()))?;
     let mut f = PolyFitter::new(degree, lo as f64, hi as f64)?;
-    for p in pixels {
-        f.push(p[1] as f64, p[0] as f64);
-    }
+    for_each_row_run(pixels, |v, mean, n, ss| {
+        f.push_run(f64::from(v), mean, n, ss)
+    });
     f.solve()
+}
+
+/// Rotates `row` (first `n` entries, right-hand side in entry `n`) into the
+/// upper-triangular factor `r` (Givens rotations; `r` and `row` sized for up
+/// to `N` unknowns).
+#[inline]
+fn givens_row<const M: usize, const N: usize>(r: &mut [[f64; M]; N], row: &mut [f64; M], n: usize) {
+    for k in 0..n {
+        let b = row[k];
+        if b == 0.0 {
+            continue;
+        }
+        let a = r[k][k];
+        // Entries are pixel coordinates and scaled abscissae: no overflow, so
+        // the plain root (several times faster than `hypot`).
+        let h = (a * a + b * b).sqrt();
+        let (c, s) = (a / h, b / h);
+        for j in k..=n {
+            let rk = r[k][j];
+            let rj = row[j];
+            r[k][j] = c * rk + s * rj;
+            row[j] = -s * rk + c * rj;
+        }
+    }
+}
+
+/// Calls `f(v, mean u, count, Σ (u − mean)²)` for every run of consecutive
+/// pixels `[u, v]` on one row (the order the searches collect them in; a
+/// row met twice gives two runs). The sums are exact integers.
+fn for_each_row_run(pixels: &[[u32; 2]], mut f: impl FnMut(u32, f64, usize, f64)) {
+    let mut i = 0;
+    while i < pixels.len() {
+        let v = pixels[i][1];
+        let (mut s1, mut s2, mut n) = (0u64, 0u128, 0u64);
+        while i < pixels.len() && pixels[i][1] == v {
+            let u = u64::from(pixels[i][0]);
+            s1 += u;
+            s2 += u128::from(u * u);
+            n += 1;
+            i += 1;
+        }
+        // Σ (u − mean)² = (n Σu² − (Σu)²) / n, exact in integers up to the division.
+        let ss = (u128::from(n) * s2 - u128::from(s1) * u128::from(s1)) as f64 / n as f64;
+        f(v, s1 as f64 / n as f64, n as usize, ss);
+    }
 }
 
 /// Joint least-squares fit of two parallel lines `u = a_left + p(v)` and
@@ -385,34 +426,22 @@ pub fn fit_parallel_pixels(
     let mut rss = 0.0;
     let mut count = 0usize;
     for (side, pixels) in [(0usize, left), (1usize, right)] {
-        for px in pixels {
-            let t = (px[1] as f64 - centre) / half;
+        // One row per run of pixels on one image row (see `PolyFitter::push_run`).
+        for_each_row_run(pixels, |v, mean, k, ss| {
+            let t = (f64::from(v) - centre) / half;
+            let sw = (k as f64).sqrt();
             let mut row = [0.0f64; MAX_DEGREE + 3];
-            row[side] = 1.0;
-            let mut p = t;
+            row[side] = sw;
+            let mut p = sw * t;
             for v in row.iter_mut().take(n).skip(2) {
                 *v = p;
                 p *= t;
             }
-            row[n] = px[0] as f64;
-            for k in 0..n {
-                let b = row[k];
-                if b == 0.0 {
-                    continue;
-                }
-                let a = r[k][k];
-                let hh = a.hypot(b);
-                let (c, s) = (a / hh, b / hh);
-                for j in k..=n {
-                    let rk = r[k][j];
-                    let rj = row[j];
-                    r[k][j] = c * rk + s * rj;
-                    row[j] = -s * rk + c * rj;
-                }
-            }
-            rss += row[n] * row[n];
-            count += 1;
-        }
+            row[n] = sw * mean;
+            givens_row(&mut r, &mut row, n);
+            rss += row[n] * row[n] + ss;
+            count += k;
+        });
     }
     if count < n + 1 {
         return Err(LaneError::Numerical(
