@@ -279,9 +279,14 @@ pub fn gaussian_blur_into(
         scratch.kernel_key = Some(key);
     }
     let k = &scratch.kernel;
-    let r = ksize / 2;
     let src = img.as_raw();
     let dst: &mut [u8] = out;
+    // Every tap a multiple of 16 (ksize 1, 3 and 5 with OpenCV's default
+    // sigma): the same sums, exact in 16 bits.
+    if blur_u16(src, w, h, k, &mut scratch.row, dst) {
+        return Ok(());
+    }
+    let r = ksize / 2;
     let row = &mut scratch.row;
     row.clear();
     row.resize(w + 2 * r, 0);
@@ -329,6 +334,89 @@ pub fn gaussian_blur_into(
         }
     }
     Ok(())
+}
+
+/// The 16-bit form of the blur for kernels whose taps are all multiples of
+/// `g = 256 / S` with `S <= 16` (the reduced taps `k / g` sum to `S`): the
+/// vertical sums stay below `255 S` and the horizontal ones below
+/// `255 S² <= 65280`, so both passes are exact in `u16`, and OpenCV's
+/// rounding `(Σ k k p + 2^15) >> 16 = (g² T + 2^15) >> 16` with
+/// `T = Σ (k/g)(k/g) p` is `(T + S²/2) >> log2(S²)`. Twice the lanes of the
+/// 32-bit path per vector. Returns false (nothing written) for other kernels.
+fn blur_u16(src: &[u8], w: usize, h: usize, k: &[u32], row: &mut Vec<u16>, dst: &mut [u8]) -> bool {
+    let total: u32 = k.iter().sum();
+    let g = k.iter().fold(256u32, |g, &t| {
+        if t == 0 {
+            g
+        } else {
+            g.min(1 << t.trailing_zeros())
+        }
+    });
+    if total != 256 || 256 / g > 16 {
+        return false;
+    }
+    let s = 256 / g;
+    let shift = 2 * s.trailing_zeros();
+    let reduced = |i: usize| (k[i] / g) as u16;
+    match k.len() {
+        1 => dst.copy_from_slice(&src[..w * h]),
+        3 => blur_u16_k::<3>(src, w, h, [0, 1, 2].map(reduced), shift, row, dst),
+        5 => blur_u16_k::<5>(src, w, h, [0, 1, 2, 3, 4].map(reduced), shift, row, dst),
+        _ => return false,
+    }
+    true
+}
+
+/// [`blur_u16`] for a kernel of `K` taps, tap-major so every pass is one
+/// vectorised sweep over a row (`row` holds the padded vertical sums, then
+/// the horizontal accumulator).
+fn blur_u16_k<const K: usize>(
+    src: &[u8],
+    w: usize,
+    h: usize,
+    k: [u16; K],
+    shift: u32,
+    row: &mut Vec<u16>,
+    dst: &mut [u8],
+) {
+    let r = K / 2;
+    row.clear();
+    row.resize(2 * w + 2 * r, 0);
+    let (mid, acc) = row.split_at_mut(w + 2 * r);
+    let half = (1u16 << shift) >> 1;
+    for y in 0..h {
+        {
+            let m = &mut mid[r..r + w];
+            for (j, &kj) in k.iter().enumerate() {
+                let sy = reflect101(y as isize + j as isize - r as isize, h);
+                let srow = &src[sy * w..sy * w + w];
+                if j == 0 {
+                    for (m, &s) in m.iter_mut().zip(srow) {
+                        *m = kj * u16::from(s);
+                    }
+                } else {
+                    for (m, &s) in m.iter_mut().zip(srow) {
+                        *m += kj * u16::from(s);
+                    }
+                }
+            }
+        }
+        for i in 0..r {
+            let left = reflect101(-(i as isize) - 1, w);
+            mid[r - 1 - i] = mid[r + left];
+            let right = reflect101((w + i) as isize, w);
+            mid[r + w + i] = mid[r + right];
+        }
+        acc.iter_mut().for_each(|a| *a = half);
+        for (i, &ki) in k.iter().enumerate() {
+            for (a, &t) in acc.iter_mut().zip(&mid[i..i + w]) {
+                *a += ki * t;
+            }
+        }
+        for (d, &a) in dst[y * w..y * w + w].iter_mut().zip(acc.iter()) {
+            *d = (a >> shift) as u8;
+        }
+    }
 }
 
 /// Binary threshold, `cv2.threshold(img, thresh, 255, THRESH_BINARY)`:
