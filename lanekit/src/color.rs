@@ -262,16 +262,10 @@ pub fn channel_pixel(p: [u8; 3], order: ChannelOrder, ch: ColorChannel) -> u8 {
     }
 }
 
-/// Applies `f(r, g, b)` to every pixel of `img` into `out` (same size).
+/// Applies `f(r, g, b)` to every pixel of the packed 3-byte pixels `src`
+/// (stored in `order`) into `dst` (one byte per pixel).
 #[inline(always)]
-fn map_gray<F: Fn(i32, i32, i32) -> u8>(
-    img: &RgbImage,
-    order: ChannelOrder,
-    out: &mut GrayImage,
-    f: F,
-) {
-    let src = img.as_raw();
-    let dst: &mut [u8] = out;
+fn map_gray<F: Fn(i32, i32, i32) -> u8>(src: &[u8], order: ChannelOrder, dst: &mut [u8], f: F) {
     match order {
         ChannelOrder::Bgr => {
             for (d, p) in dst.iter_mut().zip(src.chunks_exact(3)) {
@@ -283,6 +277,31 @@ fn map_gray<F: Fn(i32, i32, i32) -> u8>(
                 *d = f(p[0] as i32, p[1] as i32, p[2] as i32);
             }
         }
+    }
+}
+
+/// Channel `ch` of the packed 3-byte pixels `src` (stored in `order`) into
+/// `dst`, one byte per pixel (as many as both hold): the body of
+/// [`channel_into`], on slices so that the fused per-frame path can run it
+/// on one bird's-eye row at a time.
+pub(crate) fn channel_slice(src: &[u8], order: ChannelOrder, ch: ColorChannel, dst: &mut [u8]) {
+    match ch {
+        ColorChannel::HsvH => map_gray(src, order, dst, hsv_h),
+        ColorChannel::HsvS => map_gray(src, order, dst, hsv_s),
+        ColorChannel::HsvV => map_gray(src, order, dst, |r, g, b| r.max(g).max(b) as u8),
+        ColorChannel::HlsH => map_gray(src, order, dst, hls_h),
+        ColorChannel::HlsL => {
+            let t = hls_ls_table();
+            map_gray(src, order, dst, |r, g, b| t[ls_index(r, g, b)][0])
+        }
+        ColorChannel::HlsS => {
+            let t = hls_ls_table();
+            map_gray(src, order, dst, |r, g, b| t[ls_index(r, g, b)][1])
+        }
+        ColorChannel::Gray => map_gray(src, order, dst, gray),
+        ColorChannel::Red => map_gray(src, order, dst, |r, _, _| r as u8),
+        ColorChannel::Green => map_gray(src, order, dst, |_, g, _| g as u8),
+        ColorChannel::Blue => map_gray(src, order, dst, |_, _, b| b as u8),
     }
 }
 
@@ -302,24 +321,7 @@ pub fn channel_into(
             img.dimensions()
         )));
     }
-    match ch {
-        ColorChannel::HsvH => map_gray(img, order, out, hsv_h),
-        ColorChannel::HsvS => map_gray(img, order, out, hsv_s),
-        ColorChannel::HsvV => map_gray(img, order, out, |r, g, b| r.max(g).max(b) as u8),
-        ColorChannel::HlsH => map_gray(img, order, out, hls_h),
-        ColorChannel::HlsL => {
-            let t = hls_ls_table();
-            map_gray(img, order, out, |r, g, b| t[ls_index(r, g, b)][0])
-        }
-        ColorChannel::HlsS => {
-            let t = hls_ls_table();
-            map_gray(img, order, out, |r, g, b| t[ls_index(r, g, b)][1])
-        }
-        ColorChannel::Gray => map_gray(img, order, out, gray),
-        ColorChannel::Red => map_gray(img, order, out, |r, _, _| r as u8),
-        ColorChannel::Green => map_gray(img, order, out, |_, g, _| g as u8),
-        ColorChannel::Blue => map_gray(img, order, out, |_, _, b| b as u8),
-    }
+    channel_slice(img.as_raw(), order, ch, out);
     Ok(())
 }
 

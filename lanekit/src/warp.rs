@@ -122,6 +122,10 @@ pub struct RemapTable {
     src_w: u32,
     src_h: u32,
     taps: Vec<Tap>,
+    /// Per output row, the columns `lo..hi` from the first to one past the
+    /// last pixel that samples the source (`0..0` when none): the rest of the
+    /// row is 0 without a gather.
+    spans: Vec<[u32; 2]>,
     valid: usize,
 }
 
@@ -173,9 +177,11 @@ impl RemapTable {
         check_side("remap source", src_w, src_h, 2)?;
         let n = out_w as usize * out_h as usize;
         let mut taps = Vec::with_capacity(n);
+        let mut spans = Vec::with_capacity(out_h as usize);
         let mut valid = 0;
         let (sw, sh) = (f64::from(src_w), f64::from(src_h));
         for v in 0..out_h {
+            let mut span: Option<[u32; 2]> = None;
             for u in 0..out_w {
                 let tap = match f(f64::from(u), f64::from(v)) {
                     Some([x, y])
@@ -194,9 +200,11 @@ impl RemapTable {
                 };
                 if tap.w != [0; 4] {
                     valid += 1;
+                    span = Some(span.map_or([u, u + 1], |s| [s[0], u + 1]));
                 }
                 taps.push(tap);
             }
+            spans.push(span.unwrap_or([0, 0]));
         }
         Ok(Self {
             out_w,
@@ -204,6 +212,7 @@ impl RemapTable {
             src_w,
             src_h,
             taps,
+            spans,
             valid,
         })
     }
@@ -286,15 +295,9 @@ impl RemapTable {
         out: &mut RgbImage,
     ) -> Result<(), LaneError> {
         self.check(dims, out.dimensions())?;
-        let stride = self.src_w as usize * 3;
         let row = self.out_w as usize;
-        let body = |(o_row, t_row): (&mut [u8], &[Tap])| {
-            for (o, t) in o_row.chunks_exact_mut(3).zip(t_row) {
-                let p = gather3(s, stride, t);
-                if let [o0, o1, o2] = o {
-                    (*o0, *o1, *o2) = (p[0], p[1], p[2]);
-                }
-            }
+        let body = |((o_row, t_row), span): ((&mut [u8], &[Tap]), &[u32; 2])| {
+            self.gather_row(s, t_row, *span, o_row);
         };
         let o: &mut [u8] = out;
         #[cfg(feature = "rayon")]
@@ -302,12 +305,64 @@ impl RemapTable {
             use rayon::prelude::*;
             o.par_chunks_mut(row * 3)
                 .zip(self.taps.par_chunks(row))
+                .zip(self.spans.par_iter())
                 .for_each(body);
         }
         #[cfg(not(feature = "rayon"))]
         o.chunks_mut(row * 3)
             .zip(self.taps.chunks(row))
+            .zip(self.spans.iter())
             .for_each(body);
+        Ok(())
+    }
+
+    /// One output row (`o_row`, 3 bytes per pixel) from its taps: zeros
+    /// outside the row's span, one bilinear gather per pixel inside.
+    #[inline]
+    fn gather_row(&self, s: &[u8], t_row: &[Tap], span: [u32; 2], o_row: &mut [u8]) {
+        let stride = self.src_w as usize * 3;
+        let (lo, hi) = (span[0] as usize, span[1] as usize);
+        o_row[..3 * lo].fill(0);
+        o_row[3 * hi..].fill(0);
+        for (o, t) in o_row[3 * lo..3 * hi]
+            .chunks_exact_mut(3)
+            .zip(&t_row[lo..hi])
+        {
+            let p = gather3(s, stride, t);
+            if let [o0, o1, o2] = o {
+                (*o0, *o1, *o2) = (p[0], p[1], p[2]);
+            }
+        }
+    }
+
+    /// [`remap_into`](Self::remap_into) row by row, handing each finished
+    /// output row to `per_row(v, row, span)` while it is still in cache
+    /// (`row`: 3 bytes per pixel; `span`: the columns `lo..hi` outside which
+    /// the row is 0). The fused per-frame path of
+    /// [`crate::pipeline::LanePipeline`] extracts its colour channels there.
+    /// No allocation; [`LaneError::BadImage`] on a size mismatch.
+    pub fn remap_rows_into<C>(
+        &self,
+        src: &ImageBuffer<Rgb<u8>, C>,
+        out: &mut RgbImage,
+        mut per_row: impl FnMut(usize, &[u8], [u32; 2]),
+    ) -> Result<(), LaneError>
+    where
+        C: Deref<Target = [u8]>,
+    {
+        self.check(src.dimensions(), out.dimensions())?;
+        let s: &[u8] = src.as_raw();
+        let row = self.out_w as usize;
+        let o: &mut [u8] = out;
+        for (v, ((o_row, t_row), span)) in o
+            .chunks_mut(row * 3)
+            .zip(self.taps.chunks(row))
+            .zip(self.spans.iter())
+            .enumerate()
+        {
+            self.gather_row(s, t_row, *span, o_row);
+            per_row(v, o_row, *span);
+        }
         Ok(())
     }
 
