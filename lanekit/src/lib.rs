@@ -31,6 +31,7 @@ pub mod camera;
 pub mod color;
 mod error;
 pub mod filter;
+mod fused;
 pub mod geometry;
 pub mod pipeline;
 pub mod search;

@@ -3,12 +3,24 @@
 //! One pass per frame, no allocation once built:
 //! 1. **gather**: one precomputed [`RemapTable`] (built once per configuration
 //!    by [`GeometryChain::build_table`]: resize → rotate → undistort →
-//!    bird's-eye, composed) turns the camera frame into the bird's-eye RGB image;
-//! 2. **binarize**: [`ThresholdConfig::apply_into`] extracts only the needed
-//!    colour channel(s) of that smaller image, blurs, thresholds and opens;
+//!    bird's-eye, composed) turns the camera frame into the bird's-eye RGB
+//!    image, row by row, extracting the threshold channel(s) of each row
+//!    while it is in cache;
+//! 2. **binarize**: the channel is blurred once (the result is also the
+//!    intensity image that weights the arc fit), thresholded (with the
+//!    optional second channel) and opened, and line runs cut by the edge of
+//!    the camera's view are cleared ([`LanePipeline::valid_mask`]), all on
+//!    the bird's-eye image only;
 //! 3. **search**: the [`LaneTracker`] searches around the previous fit or with
 //!    sliding windows inside the speed-adaptive region of interest
 //!    ([`RoiConfig`]), fits, checks, smooths and converts to the vehicle frame.
+//!
+//! Steps 1–2 are the arithmetic of the stage functions ([`RemapTable::remap_into`],
+//! [`ThresholdConfig::apply_into`], [`crate::color::channel_into`],
+//! [`gaussian_blur_into`]) fused, so their outputs are identical to
+//! [`LanePipeline::process_staged`], which runs those functions one after
+//! the other (the reference, tested bit for bit on the committed photos and
+//! synthetic frames).
 //!
 //! Every stage buffer is reachable for notebooks ([`LanePipeline::birds_eye`],
 //! [`LanePipeline::binary`], [`LanePipeline::windows`], [`LanePipeline::tracker`], ...),
@@ -27,6 +39,7 @@ use image::{GrayImage, ImageBuffer, Rgb, RgbImage};
 
 use crate::color::{channel_into, ColorChannel};
 use crate::filter::{gaussian_blur_into, FilterScratch, ThresholdConfig};
+use crate::fused::{suppress_border_runs, Fused};
 use crate::geometry::{perspective_transform, BirdsEyeGrid};
 use crate::search::{
     LaneEstimate, LaneModel, LaneTracker, MetricMap, RoiConfig, Side, TrackerConfig, Window,
@@ -503,6 +516,8 @@ pub struct LanePipeline {
     intensity: GrayImage,
     /// The unblurred channel, scratch for `intensity`.
     channel: GrayImage,
+    /// Buffers of the fused per-frame image stage.
+    fused: Fused,
     tracker: LaneTracker,
     row_top: u32,
     speed: f64,
@@ -535,6 +550,7 @@ impl LanePipeline {
         });
         let k = 2 * (cfg.threshold.blur_ksize / 2 + cfg.threshold.open_ksize / 2 + 1) + 1;
         let valid = crate::filter::erode(&seen_mask, k)?;
+        let fused = Fused::new(w, h, &valid);
         let mut p = Self {
             cfg,
             table,
@@ -545,11 +561,26 @@ impl LanePipeline {
             scratch: FilterScratch::new(),
             intensity: GrayImage::new(w, h),
             channel: GrayImage::new(w, h),
+            fused,
             tracker,
             row_top: 0,
             speed: 0.0,
         };
-        // Grow the filter scratch once so that the first frame does not allocate.
+        // Grow the filter scratch once (both paths, on a black frame) so that
+        // the first frame does not allocate.
+        let black = RgbImage::new(p.cfg.input_width, p.cfg.input_height);
+        let weighted = p.intensity_weighted();
+        p.fused.run(
+            &p.table,
+            &black,
+            p.cfg.order,
+            &p.cfg.threshold,
+            &mut p.scratch,
+            weighted,
+            &mut p.birds,
+            &mut p.intensity,
+            &mut p.binary,
+        )?;
         let (birds, binary) = (&p.birds, &mut p.binary);
         p.cfg
             .threshold
@@ -575,19 +606,35 @@ impl LanePipeline {
     where
         C: Deref<Target = [u8]>,
     {
-        if !speed_mps.is_finite() {
-            return Err(LaneError::InvalidConfig(format!(
-                "speed must be finite, got {speed_mps}"
-            )));
-        }
-        let expect = (self.cfg.input_width, self.cfg.input_height);
-        if frame.dimensions() != expect {
-            return Err(LaneError::BadImage(format!(
-                "frame is {:?}, the pipeline is configured for {:?}",
-                frame.dimensions(),
-                expect
-            )));
-        }
+        self.check_frame(frame.dimensions(), speed_mps)?;
+        let weighted = self.intensity_weighted();
+        self.fused.run(
+            &self.table,
+            frame,
+            self.cfg.order,
+            &self.cfg.threshold,
+            &mut self.scratch,
+            weighted,
+            &mut self.birds,
+            &mut self.intensity,
+            &mut self.binary,
+        )?;
+        self.track(speed_mps)
+    }
+
+    /// [`Self::process`] stage by stage with the public stage functions
+    /// (remap, [`ThresholdConfig::apply_into`], then the intensity channel and
+    /// blur again): the reference the fused per-frame path is tested against
+    /// (same errors, same outputs). Slower; for tests and notebooks.
+    pub fn process_staged<C>(
+        &mut self,
+        frame: &ImageBuffer<Rgb<u8>, C>,
+        speed_mps: f64,
+    ) -> Result<&LaneEstimate, LaneError>
+    where
+        C: Deref<Target = [u8]>,
+    {
+        self.check_frame(frame.dimensions(), speed_mps)?;
         self.table.remap_into(frame, &mut self.birds)?;
         self.cfg.threshold.apply_into(
             &self.birds,
@@ -596,12 +643,35 @@ impl LanePipeline {
             &mut self.binary,
         )?;
         suppress_border_runs(&mut self.binary, &self.valid);
+        self.update_intensity()?;
+        self.track(speed_mps)
+    }
+
+    /// The errors of [`Self::process`]: a non-finite speed, a frame of another size.
+    fn check_frame(&self, dims: (u32, u32), speed_mps: f64) -> Result<(), LaneError> {
+        if !speed_mps.is_finite() {
+            return Err(LaneError::InvalidConfig(format!(
+                "speed must be finite, got {speed_mps}"
+            )));
+        }
+        let expect = (self.cfg.input_width, self.cfg.input_height);
+        if dims != expect {
+            return Err(LaneError::BadImage(format!(
+                "frame is {dims:?}, the pipeline is configured for {expect:?}"
+            )));
+        }
+        Ok(())
+    }
+
+    /// Everything after the binary mask and the intensity image: region of
+    /// interest, tracking.
+    fn track(&mut self, speed_mps: f64) -> Result<&LaneEstimate, LaneError> {
         self.speed = speed_mps;
         self.row_top = self
             .cfg
             .roi
             .top_row(speed_mps, &self.map, self.binary.height())?;
-        let weighted = self.update_intensity()?;
+        let weighted = self.intensity_weighted();
         let intensity = weighted.then_some((&self.intensity, self.cfg.threshold.threshold));
         self.tracker
             .update_with_intensity(&self.binary, intensity, &self.map, self.row_top)
@@ -713,37 +783,6 @@ impl LanePipeline {
             &mut out,
         )?;
         Ok(out)
-    }
-}
-
-/// Clears every horizontal run of marked pixels that touches the border of
-/// the camera's field of view in the bird's-eye image (`valid` = 0 there): a
-/// lane line cut by the border has a biased centre, which would bend the fit.
-fn suppress_border_runs(binary: &mut GrayImage, valid: &GrayImage) {
-    let w = binary.width() as usize;
-    if w == 0 || valid.dimensions() != binary.dimensions() {
-        return;
-    }
-    let vraw = valid.as_raw();
-    let braw: &mut [u8] = binary;
-    for (row, vrow) in braw.chunks_exact_mut(w).zip(vraw.chunks_exact(w)) {
-        let mut u = 0;
-        while u < w {
-            if row[u] == 0 {
-                u += 1;
-                continue;
-            }
-            let start = u;
-            while u < w && row[u] != 0 {
-                u += 1;
-            }
-            // Run start..u: both ends and their outer neighbours must be valid.
-            let left_ok = start > 0 && vrow[start - 1] != 0 && vrow[start] != 0;
-            let right_ok = u < w && vrow[u] != 0 && vrow[u - 1] != 0;
-            if !(left_ok && right_ok) {
-                row[start..u].iter_mut().for_each(|p| *p = 0);
-            }
-        }
     }
 }
 
