@@ -1,40 +1,53 @@
 """Lane pipeline: lanempc (Rust lanekit through the Python bindings) against an
-OpenCV-python implementation of the same chain, on the same frames.
+OpenCV-python implementation of the same chain, on the same frames, one core.
 
 Run from the repository root (after building the module, e.g. `pip install .`
-or the dev loop that copies the cdylib into py/python/lanempc):
+or `make venv`):
 
-    python benches/python/lane_pipeline.py [--repeats R]
+    python benches/python/lane_pipeline.py [--repeats R] [--json-out FILE]
 
-Chain (both sides, the `udacity_advanced` preset plus the undistortion of the
-committed OpenCV calibration): resize to 640x360 -> undistort -> Udacity
-trapezoid homography to a 640x360 bird's-eye, HLS, 5x5 Gaussian blur of S and L,
-S > 120 OR L > 200, 3x3 opening, column histogram, sliding windows, 2nd-order fits.
+Two frame sets, each with its own preset; both sides run the same chain:
 
-- OpenCV side: the three geometric stages composed ONCE into float32 maps
-  (`cv2.remap`, INTER_LINEAR), then `cv2.cvtColor(BGR2HLS)`, `cv2.GaussianBlur`,
-  `cv2.threshold`, `cv2.morphologyEx(MORPH_OPEN)`, a numpy histogram, numpy
-  sliding windows (9 windows, margin 40, recentre at 40 pixels) and `np.polyfit`.
-- lanempc side: `LanePipeline.process(frame, 25.0)` (one composed fixed-point
-  remap, fused channel extraction, the same filters, sliding windows, the
-  polynomial fits, the concentric-arc fit, sanity checks and the vehicle-frame
-  conversion), `reset()` before every frame so that it always runs the sliding
-  windows, as the OpenCV chain does. The frame is read in place (zero-copy).
-  Timed with the default `lane_model="arc"` (the scalars from a concentric
-  circular-arc fit of both lines, work the OpenCV chain does not do) and with
-  `lane_model="polynomial"` (polynomial fits only, the closest to the OpenCV chain).
+- **udacity_1280x720**: the 8 committed CarND-Advanced-Lane-Lines test
+  photos, `PipelineConfig.udacity_advanced()` plus the undistortion of the
+  committed OpenCV calibration: resize to 640x360 -> undistort -> Udacity
+  trapezoid homography to a 640x360 bird's-eye, HLS, 5x5 Gaussian blur of S
+  and L, S > 120 OR L > 200, 3x3 opening, histogram, 9 sliding windows,
+  2nd-order fits.
+- **synthetic_640x480**: 8 frames of the 1:10 car rendered by
+  `lanempc.lane.SynthCamera` (lanekit::synth; straight road and curves of
+  R = 4 and 10 m both ways, several poses, sensor noise on half of them),
+  `PipelineConfig.synthetic_f1tenth()`: metric bird's-eye 200x220 (0.4-2.6 m
+  ahead, +-1 m, 100 px/m), grey, 5x5 blur, grey > 140, 3x3 opening,
+  histogram, 12 sliding windows, 2nd-order fits.
 
-Frames: the 8 committed CarND-Advanced-Lane-Lines test photos at 1280x720, and
-the same photos resized to 640x480 (the 1:10 presets' camera size; the chain
-then resizes 640x480 -> 640x360). Each frame is timed R times; the table gives
-the median over frames of the per-frame median (ms) and the ratio.
+- OpenCV side (`cv2.setNumThreads(1)`): the geometric stages composed ONCE
+  into float32 maps (`cv2.remap`, INTER_LINEAR), then `cv2.cvtColor`,
+  `cv2.GaussianBlur`, `cv2.threshold`, `cv2.morphologyEx(MORPH_OPEN)`, a
+  numpy histogram, numpy sliding windows and `np.polyfit`.
+- lanempc side: `LanePipeline.process(frame, speed)` (one composed
+  fixed-point remap fused with the channel extraction, blur, threshold,
+  opening, border-run suppression, sliding windows, the polynomial fits, the
+  concentric-arc fit, sanity checks and the vehicle-frame conversion),
+  `reset()` before every frame so that it always runs the sliding windows,
+  as the OpenCV chain does. The frame is read in place (zero-copy); the
+  module is single-threaded. Timed with the default `lane_model="arc"`
+  (work the OpenCV chain does not do) and with `lane_model="polynomial"`.
+
+Each frame is timed R times; the figures are the median over frames of the
+per-frame median (ms) and the ratio opencv / lanempc. `--json-out` writes
+`{"lane": {"udacity_1280x720": {"lanempc_ms", "opencv_ms", ...},
+"synthetic_640x480": {...}}}` (the arc model; the polynomial model under
+`"polynomial"`), the fragment `make bench-json` merges into bench.json.
 """
 
 import argparse
 import json
 import os
+import platform
 import time
 from pathlib import Path
+from typing import Any, Callable
 
 import cv2
 import numpy as np
@@ -68,51 +81,79 @@ def distort(k: np.ndarray, d: np.ndarray, x: np.ndarray, y: np.ndarray) -> tuple
     return k[0, 0] * xd + k[0, 2], k[1, 1] * yd + k[1, 2]
 
 
+def udacity_maps(cfg: "lane.PipelineConfig", k_work: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """bird's-eye pixel -> input pixel of resize + undistort + homography."""
+    bw, bh = cfg.birds_eye_size
+    ww, wh = cfg.resize
+    sx, sy = cfg.input_width / ww, cfg.input_height / wh
+    u, v = np.meshgrid(np.arange(bw, dtype=np.float64), np.arange(bh, dtype=np.float64))
+    q = np.linalg.inv(cfg.homography) @ np.stack([u.ravel(), v.ravel(), np.ones(u.size)])
+    x, y = q[0] / q[2], q[1] / q[2]  # undistorted working pixel
+    xd, yd = distort(k_work, dist, x, y)  # distorted working pixel
+    mx = (xd + 0.5) * sx - 0.5  # input pixel (inverse resize)
+    my = (yd + 0.5) * sy - 0.5
+    return mx.reshape(bh, bw).astype(np.float32), my.reshape(bh, bw).astype(np.float32)
+
+
+def mount_maps(pipe: "lane.LanePipeline", synth: "lane.SynthConfig") -> tuple[np.ndarray, np.ndarray]:
+    """bird's-eye pixel -> ground point (the pipeline's metric map) -> camera pixel."""
+    bw, bh = pipe.birds_eye_size
+    u, v = np.meshgrid(np.arange(bw, dtype=np.float64), np.arange(bh, dtype=np.float64))
+    ground = pipe.pixel_to_vehicle(np.stack([u.ravel(), v.ravel()], axis=1))
+    px = synth.mount.ground_to_pixel(synth.camera, ground)
+    px = np.where(np.isfinite(px), px, -10.0)  # behind the camera: outside the frame
+    return px[:, 0].reshape(bh, bw).astype(np.float32), px[:, 1].reshape(bh, bw).astype(np.float32)
+
+
 class OpenCvChain:
-    def __init__(self, cfg: "lane.PipelineConfig", k_work: np.ndarray, dist: np.ndarray) -> None:
-        bw, bh = cfg.birds_eye_size
-        ww, wh = cfg.resize
-        sx, sy = cfg.input_width / ww, cfg.input_height / wh
-        u, v = np.meshgrid(np.arange(bw, dtype=np.float64), np.arange(bh, dtype=np.float64))
-        q = np.linalg.inv(cfg.homography) @ np.stack([u.ravel(), v.ravel(), np.ones(u.size)])
-        x, y = q[0] / q[2], q[1] / q[2]  # undistorted working pixel
-        xd, yd = distort(k_work, dist, x, y)  # distorted working pixel
-        mx = (xd + 0.5) * sx - 0.5  # input pixel (inverse resize)
-        my = (yd + 0.5) * sy - 0.5
-        self.mx = mx.reshape(bh, bw).astype(np.float32)
-        self.my = my.reshape(bh, bw).astype(np.float32)
-        self.kernel = np.ones((3, 3), np.uint8)
+    """The chain in OpenCV + numpy: remap, channel(s), blur, threshold, opening, windows, polyfit."""
+
+    def __init__(
+        self,
+        maps: tuple[np.ndarray, np.ndarray],
+        channels: list[tuple[int, int, int]],
+        open_k: int,
+        windows: tuple[int, int, int],
+        hist_fraction: float,
+    ) -> None:
+        self.mx, self.my = maps
+        self.channels = channels  # (cvtColor code or -1 for grey, plane index, threshold)
+        self.kernel = np.ones((open_k, open_k), np.uint8)
+        self.n_win, self.margin, self.minpix = windows
+        self.hist_fraction = hist_fraction
 
     def process(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
         bev = cv2.remap(frame, self.mx, self.my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
-        hls = cv2.cvtColor(bev, cv2.COLOR_BGR2HLS)
-        s = cv2.GaussianBlur(hls[:, :, 2], (5, 5), 0)
-        l_ = cv2.GaussianBlur(hls[:, :, 1], (5, 5), 0)
-        m = cv2.bitwise_or(cv2.threshold(s, 120, 255, cv2.THRESH_BINARY)[1],
-                           cv2.threshold(l_, 200, 255, cv2.THRESH_BINARY)[1])
+        m = None
+        conv: dict[int, np.ndarray] = {}
+        for code, plane, thresh in self.channels:
+            if code not in conv:
+                conv[code] = cv2.cvtColor(bev, code)
+            c = conv[code] if plane < 0 else conv[code][:, :, plane]
+            b = cv2.threshold(cv2.GaussianBlur(c, (5, 5), 0), thresh, 255, cv2.THRESH_BINARY)[1]
+            m = b if m is None else cv2.bitwise_or(m, b)
         binary = cv2.morphologyEx(m, cv2.MORPH_OPEN, self.kernel)
         h, w = binary.shape
-        hist = np.count_nonzero(binary[h // 2 :], axis=0)
+        hist = np.count_nonzero(binary[int(h * (1.0 - self.hist_fraction)) :], axis=0)
         mid = w // 2
         bases = [int(np.argmax(hist[:mid])), mid + int(np.argmax(hist[mid:]))]
         ys, xs = binary.nonzero()
-        n_win, margin, minpix = 9, 40, 40
-        wh_ = h // n_win
+        wh_ = h // self.n_win
         fits: list[np.ndarray | None] = []
         for base in bases:
             cur, idx = base, []
-            for k in range(n_win):
+            for k in range(self.n_win):
                 y0, y1 = h - (k + 1) * wh_, h - k * wh_
-                good = ((ys >= y0) & (ys < y1) & (xs >= cur - margin) & (xs < cur + margin)).nonzero()[0]
+                good = ((ys >= y0) & (ys < y1) & (xs >= cur - self.margin) & (xs < cur + self.margin)).nonzero()[0]
                 idx.append(good)
-                if len(good) > minpix:
+                if len(good) > self.minpix:
                     cur = int(np.mean(xs[good]))
             idx_all = np.concatenate(idx)
             fits.append(np.polyfit(ys[idx_all], xs[idx_all], 2) if len(idx_all) > 3 else None)
         return fits[0], fits[1]
 
 
-def median_ms(f, frames: list[np.ndarray], repeats: int) -> float:  # noqa: ANN001
+def median_ms(f: Callable[[np.ndarray], Any], frames: list[np.ndarray], repeats: int) -> float:
     per_frame = []
     for fr in frames:
         f(fr)  # warm up
@@ -125,43 +166,111 @@ def median_ms(f, frames: list[np.ndarray], repeats: int) -> float:  # noqa: ANN0
     return 1e3 * float(np.median(per_frame))
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--repeats", type=int, default=30)
-    args = ap.parse_args()
+def udacity_set(model: str) -> tuple["lane.LanePipeline", OpenCvChain, list[np.ndarray], float]:
     k_full = np.array(CAL["camera_matrix"])
     dist = np.array(CAL["dist_coeffs"])
-    full = [cv2.imread(str(p)) for p in PHOTOS]
-    rows = []
-    small = [cv2.resize(f, (640, 480)) for f in full]
-    for label, frames, size, model in [
-        ("udacity 1280x720", full, (1280, 720), "arc"),
-        ("1:10 size 640x480", small, (640, 480), "arc"),
-        ("udacity 1280x720", full, (1280, 720), "polynomial"),
-        ("1:10 size 640x480", small, (640, 480), "polynomial"),
-    ]:
-        cfg = lane.PipelineConfig.udacity_advanced()
-        cfg.input_width, cfg.input_height = size
-        cfg.lane_model = model
-        k_work = working_camera(k_full, 0.5)  # the calibration is for 1280x720; working size 640x360
-        cfg.set_undistort(k_work, dist)
-        pipe = lane.LanePipeline(cfg)
-        cvc = OpenCvChain(cfg, k_work, dist)
+    cfg = lane.PipelineConfig.udacity_advanced()
+    cfg.lane_model = model
+    k_work = working_camera(k_full, 0.5)  # the calibration is for 1280x720; working size 640x360
+    cfg.set_undistort(k_work, dist)
+    pipe = lane.LanePipeline(cfg)
+    hls = cv2.COLOR_BGR2HLS
+    cvc = OpenCvChain(udacity_maps(cfg, k_work, dist), [(hls, 2, 120), (hls, 1, 200)], 3, (9, 40, 40), 0.5)
+    frames = [cv2.imread(str(p)) for p in PHOTOS]
+    return pipe, cvc, frames, 25.0
+
+
+def synthetic_frames() -> tuple["lane.SynthConfig", list[np.ndarray]]:
+    frames = []
+    base = lane.SynthConfig.f1tenth_default()
+    for i, (road, radius, y, yaw) in enumerate([
+        ("straight", 0.0, 0.0, 0.0),
+        ("straight", 0.0, 0.1, 0.05),
+        ("curve", 10.0, 0.05, 0.02),
+        ("curve", -10.0, -0.08, -0.03),
+        ("curve", 4.0, 0.0, 0.04),
+        ("curve", -4.0, 0.1, -0.05),
+        ("curve", 10.0, -0.12, 0.0),
+        ("curve", -4.0, 0.0, 0.0),
+    ]):
+        cfg = lane.SynthConfig(
+            camera=base.camera,
+            mount=base.mount,
+            road=road,
+            radius=radius if radius else 20.0,
+            sensor_noise_std=6.0 if i % 2 else 0.0,
+            seed=i,
+        )
+        frames.append(lane.SynthCamera(cfg).render(0.0, y, yaw))
+    return base, frames
+
+
+def synthetic_set(model: str) -> tuple["lane.LanePipeline", OpenCvChain, list[np.ndarray], float]:
+    synth, frames = synthetic_frames()
+    cfg = lane.PipelineConfig.synthetic_f1tenth()
+    cfg.lane_model = model
+    pipe = lane.LanePipeline(cfg)
+    cvc = OpenCvChain(mount_maps(pipe, synth), [(cv2.COLOR_BGR2GRAY, -1, 140)], 3, (12, 12, 15), 0.4)
+    return pipe, cvc, frames, 1.0
+
+
+def measure(name: str, make: Callable[[str], tuple[Any, OpenCvChain, list[np.ndarray], float]],
+            repeats: int) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for model in ("arc", "polynomial"):
+        pipe, cvc, frames, speed = make(model)
 
         def ours(fr: np.ndarray) -> float:
             pipe.reset()
-            return pipe.process(fr, 25.0).offset
+            return pipe.process(fr, speed).offset
 
-        found = sum(pipe.process(fr, 25.0).status == "ok" for fr in frames)
-        t_ours = median_ms(ours, frames, args.repeats)
-        t_cv = median_ms(cvc.process, frames, args.repeats)
-        rows.append((label, model, len(frames), found, t_ours, t_cv, t_cv / t_ours))
+        statuses = []
+        for fr in frames:
+            pipe.reset()
+            statuses.append(pipe.process(fr, speed).status)
+        # Interleave the two sides so that both see the same machine load.
+        t_ours, t_cv = [], []
+        for _ in range(3):
+            t_ours.append(median_ms(ours, frames, repeats))
+            t_cv.append(median_ms(cvc.process, frames, repeats))
+        a, b = float(np.median(t_ours)), float(np.median(t_cv))
+        out[model] = {
+            "lanempc_ms": round(a, 4),
+            "opencv_ms": round(b, 4),
+            "ratio": round(b / a, 2),
+            "frames": len(frames),
+            "ok": sum(s == "ok" for s in statuses),
+        }
+        print(f"{name:<20} {model:<11} {len(frames):>3} {out[model]['ok']:>10} {a:>11.3f} {b:>10.3f} {b / a:>15.2f}",
+              flush=True)
+    return {**out["arc"], "polynomial": out["polynomial"]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--json-out", type=Path, help="write the lane fragment of bench.json here")
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
     print(f"cv2 {cv2.__version__}, numpy {np.__version__}, cv2 threads {cv2.getNumThreads()}, "
-          f"{os.cpu_count()} CPUs, {args.repeats} repeats per frame")
+          f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}, {args.repeats} repeats per frame")
     print(f"{'frames':<20} {'lane_model':<11} {'n':>3} {'lanempc ok':>10} {'lanempc ms':>11} "
           f"{'opencv ms':>10} {'opencv/lanempc':>15}")
-    for label, model, n, ok, a, b, r in rows:
-        print(f"{label:<20} {model:<11} {n:>3} {ok:>10} {a:>11.3f} {b:>10.3f} {r:>15.2f}")
+    result = {
+        "udacity_1280x720": measure("udacity 1280x720", udacity_set, args.repeats),
+        "synthetic_640x480": measure("synthetic 640x480", synthetic_set, args.repeats),
+    }
+    if args.json_out:
+        meta = {
+            "command": "benches/python/lane_pipeline.py",
+            "repeats": args.repeats,
+            "opencv": cv2.__version__,
+            "opencv_threads": cv2.getNumThreads(),
+            "cpus": os.cpu_count(),
+            "machine": platform.processor() or platform.machine(),
+            "load_1min": round(os.getloadavg()[0], 2),
+        }
+        args.json_out.write_text(json.dumps({"lane": {**result, "meta": meta}}, indent=2) + "\n")
 
 
 if __name__ == "__main__":
