@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 VPY    := $(VENV)/bin/python
 
-.PHONY: help test fmt fmt-check clippy cargo-test py-test venv bench bench-py run fixtures
+.PHONY: help test fmt fmt-check clippy cargo-test py-test venv bench bench-py bench-json run fixtures
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "}; {printf "  make %-11s %s\n", $$1, $$2}'
@@ -39,6 +39,11 @@ bench-py: venv ## side-by-side Python benches: lane pipeline vs OpenCV, MPC step
 	$(VPY) -m pip install -e '.[bench]'
 	$(VPY) benches/python/lane_pipeline.py
 	$(VPY) benches/python/mpc_step.py
+
+bench-json: venv ## bench.json at the root: every side-by-side figure of one run (lane vs OpenCV, MPC vs OSQP, camera loop)
+	$(VPY) -m pip install -e '.[bench]'
+	$(VPY) benches/python/bench_json.py --out bench.json
+	$(VPY) benches/python/bench_table.py bench.json
 
 bench: ## criterion benchmarks (cargo bench -p benches)
 	cargo bench -p benches
