@@ -34,8 +34,11 @@ Two frame sets, each with its own preset; both sides run the same chain:
   module is single-threaded. Timed with the default `lane_model="arc"`
   (work the OpenCV chain does not do) and with `lane_model="polynomial"`.
 
-Each frame is timed R times; the figures are the median over frames of the
-per-frame median (ms) and the ratio opencv / lanempc. `--json-out` writes
+Each frame is timed R times, the two sides interleaved three times; the
+figures are the median over frames of the per-frame median (ms) and the
+ratio opencv / lanempc, by the wall clock (`lanempc_ms`, `opencv_ms`) and by
+the thread's CPU time (`*_cpu_ms`, which a loaded machine's preemptions do
+not inflate). `--json-out` writes
 `{"lane": {"udacity_1280x720": {"lanempc_ms", "opencv_ms", ...},
 "synthetic_640x480": {...}}}` (the arc model; the polynomial model under
 `"polynomial"`), the fragment `make bench-json` merges into bench.json.
@@ -153,17 +156,20 @@ class OpenCvChain:
         return fits[0], fits[1]
 
 
-def median_ms(f: Callable[[np.ndarray], Any], frames: list[np.ndarray], repeats: int) -> float:
-    per_frame = []
+def median_ms(f: Callable[[np.ndarray], Any], frames: list[np.ndarray], repeats: int) -> tuple[float, float]:
+    """(wall-clock, thread CPU time) in ms: median over frames of the per-frame medians."""
+    wall, cpu = [], []
     for fr in frames:
         f(fr)  # warm up
-        t = []
+        tw, tc = [], []
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            c0, t0 = time.thread_time(), time.perf_counter()
             f(fr)
-            t.append(time.perf_counter() - t0)
-        per_frame.append(np.median(t))
-    return 1e3 * float(np.median(per_frame))
+            tw.append(time.perf_counter() - t0)
+            tc.append(time.thread_time() - c0)
+        wall.append(np.median(tw))
+        cpu.append(np.median(tc))
+    return 1e3 * float(np.median(wall)), 1e3 * float(np.median(cpu))
 
 
 def udacity_set(model: str) -> tuple["lane.LanePipeline", OpenCvChain, list[np.ndarray], float]:
@@ -233,16 +239,19 @@ def measure(name: str, make: Callable[[str], tuple[Any, OpenCvChain, list[np.nda
         for _ in range(3):
             t_ours.append(median_ms(ours, frames, repeats))
             t_cv.append(median_ms(cvc.process, frames, repeats))
-        a, b = float(np.median(t_ours)), float(np.median(t_cv))
+        (a, ac), (b, bc) = (tuple(np.median(np.array(t), axis=0)) for t in (t_ours, t_cv))
         out[model] = {
-            "lanempc_ms": round(a, 4),
-            "opencv_ms": round(b, 4),
-            "ratio": round(b / a, 2),
+            "lanempc_ms": round(float(a), 4),
+            "opencv_ms": round(float(b), 4),
+            "ratio": round(float(b / a), 2),
+            "lanempc_cpu_ms": round(float(ac), 4),
+            "opencv_cpu_ms": round(float(bc), 4),
+            "cpu_ratio": round(float(bc / ac), 2),
             "frames": len(frames),
             "ok": sum(s == "ok" for s in statuses),
         }
-        print(f"{name:<20} {model:<11} {len(frames):>3} {out[model]['ok']:>10} {a:>11.3f} {b:>10.3f} {b / a:>15.2f}",
-              flush=True)
+        print(f"{name:<20} {model:<11} {len(frames):>3} {out[model]['ok']:>10} {a:>11.3f} {b:>10.3f} {b / a:>15.2f}"
+              f" {ac:>8.3f} {bc:>8.3f} {bc / ac:>8.2f}", flush=True)
     return {**out["arc"], "polynomial": out["polynomial"]}
 
 
@@ -255,7 +264,7 @@ def main() -> None:
     print(f"cv2 {cv2.__version__}, numpy {np.__version__}, cv2 threads {cv2.getNumThreads()}, "
           f"{os.cpu_count()} CPUs, load {os.getloadavg()[0]:.1f}, {args.repeats} repeats per frame")
     print(f"{'frames':<20} {'lane_model':<11} {'n':>3} {'lanempc ok':>10} {'lanempc ms':>11} "
-          f"{'opencv ms':>10} {'opencv/lanempc':>15}")
+          f"{'opencv ms':>10} {'opencv/lanempc':>15} {'cpu ms':>8} {'cv cpu':>8} {'cpu x':>8}")
     result = {
         "udacity_1280x720": measure("udacity 1280x720", udacity_set, args.repeats),
         "synthetic_640x480": measure("synthetic 640x480", synthetic_set, args.repeats),

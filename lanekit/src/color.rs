@@ -280,6 +280,23 @@ fn map_gray<F: Fn(i32, i32, i32) -> u8>(src: &[u8], order: ChannelOrder, dst: &m
     }
 }
 
+/// HLS `L` into `dst_l` and `S` into `dst_s` from the packed 3-byte pixels
+/// `src`, one table lookup per pixel for both: the values of
+/// [`channel_slice`] with [`ColorChannel::HlsL`] and [`ColorChannel::HlsS`]
+/// in one pass (they depend only on the pixel's max and min, so not on the
+/// channel order).
+pub(crate) fn hls_ls_slice(src: &[u8], dst_l: &mut [u8], dst_s: &mut [u8]) {
+    let t = hls_ls_table();
+    for ((p, l), s) in src
+        .chunks_exact(3)
+        .zip(dst_l.iter_mut())
+        .zip(dst_s.iter_mut())
+    {
+        let ls = t[ls_index(p[0] as i32, p[1] as i32, p[2] as i32)];
+        (*l, *s) = (ls[0], ls[1]);
+    }
+}
+
 /// Channel `ch` of the packed 3-byte pixels `src` (stored in `order`) into
 /// `dst`, one byte per pixel (as many as both hold): the body of
 /// [`channel_into`], on slices so that the fused per-frame path can run it

@@ -23,7 +23,7 @@ use std::ops::Deref;
 
 use image::{GrayImage, ImageBuffer, Rgb, RgbImage};
 
-use crate::color::{channel_pixel, channel_slice};
+use crate::color::{channel_pixel, channel_slice, hls_ls_slice, ColorChannel};
 use crate::filter::{gaussian_blur_into, open_into, Combine, FilterScratch, ThresholdConfig};
 use crate::warp::RemapTable;
 use crate::{ChannelOrder, LaneError};
@@ -209,14 +209,34 @@ impl Fused {
         let zero = chans.map(|c| c.map_or(0, |c| channel_pixel([0, 0, 0], order, c)));
         let [pa, pb] = &mut self.planes;
         let (pa, pb): (&mut [u8], &mut [u8]) = (pa, pb);
+        // HLS L and S (the daylight preset) come from one table lookup.
+        let ls_pair = match chans {
+            [Some(ColorChannel::HlsL), Some(ColorChannel::HlsS)] => Some(false),
+            [Some(ColorChannel::HlsS), Some(ColorChannel::HlsL)] => Some(true),
+            _ => None,
+        };
         table.remap_rows_into(frame, birds, |v, row, [lo, hi]| {
             let (lo, hi) = (lo as usize, hi as usize);
-            for (plane, ch, z) in [(&mut *pa, chans[0], zero[0]), (&mut *pb, chans[1], zero[1])] {
-                let Some(ch) = ch else { continue };
+            for (plane, z) in [(&mut *pa, zero[0]), (&mut *pb, zero[1])] {
                 let out = &mut plane[v * w..(v + 1) * w];
                 out[..lo].fill(z);
                 out[hi..].fill(z);
-                channel_slice(&row[3 * lo..3 * hi], order, ch, &mut out[lo..hi]);
+            }
+            let px = &row[3 * lo..3 * hi];
+            let (a, b) = (
+                &mut pa[v * w + lo..v * w + hi],
+                &mut pb[v * w + lo..v * w + hi],
+            );
+            match ls_pair {
+                Some(false) => hls_ls_slice(px, a, b),
+                Some(true) => hls_ls_slice(px, b, a),
+                None => {
+                    for (out, ch) in [(a, chans[0]), (b, chans[1])] {
+                        if let Some(ch) = ch {
+                            channel_slice(px, order, ch, out);
+                        }
+                    }
+                }
             }
         })?;
         let [ba, bb] = &mut self.blurred;
