@@ -25,25 +25,28 @@ def ratio(a: Any, b: Any) -> str:
     return "-" if a is None or b is None or a == 0 else f"{b / a:.1f}x"
 
 
+def lane_row(label: str, d: dict, target: str) -> str:
+    a, o = d.get("lanempc_ms"), d.get("opencv_ms")
+    ac, oc = d.get("lanempc_cpu_ms"), d.get("opencv_cpu_ms")
+    cpu = f" (CPU time {fmt(ac, 'ms')} vs {fmt(oc, 'ms')}: {ratio(ac, oc)})" if ac is not None else ""
+    return f"| {label} | {fmt(a, 'ms')} | OpenCV-python {fmt(o, 'ms')} | {ratio(a, o)}{cpu} | {target} |"
+
+
 def table(b: dict) -> str:
     lane = b.get("lane", {})
     mpc = b.get("mpc", {})
     cam = b.get("camera_loop", {})
     meta = b.get("meta", {})
     rows = [
-        "| work | lanempc | peer, same run | ratio | target |",
+        "| work | lanempc | peer, same run | ratio (wall clock; CPU time) | target |",
         "| --- | --- | --- | --- | --- |",
     ]
     for key, label in [("udacity_1280x720", "lane chain, Udacity photos 1280x720, arc model"),
                        ("synthetic_640x480", "lane chain, synthetic 1:10 frames 640x480, arc model")]:
         d = lane.get(key, {})
-        a, o = d.get("lanempc_ms"), d.get("opencv_ms")
-        target = ">= 10x" + (", <= 0.5 ms" if "640x480" in key else "")
-        rows.append(f"| {label} | {fmt(a, 'ms')} | OpenCV-python {fmt(o, 'ms')} | {ratio(a, o)} | {target} |")
-        p = d.get("polynomial", {})
-        if p:
-            a, o = p.get("lanempc_ms"), p.get("opencv_ms")
-            rows.append(f"| same, polynomial model | {fmt(a, 'ms')} | OpenCV-python {fmt(o, 'ms')} | {ratio(a, o)} | |")
+        rows.append(lane_row(label, d, ">= 10x" + (", <= 0.5 ms" if "640x480" in key else "")))
+        if d.get("polynomial"):
+            rows.append(lane_row("same, polynomial model", d["polynomial"], ""))
     rows.append(f"| MPC step N = 30, p50 / p99 | {fmt(mpc.get('n30_p50_us'), 'us')} / {fmt(mpc.get('n30_p99_us'), 'us')}"
                 " | | | <= 15 us / <= 150 us |")
     a, o = mpc.get("constrained_median_us"), mpc.get("osqp_constrained_median_us")
