@@ -267,9 +267,20 @@ def test_bad_parameter_is_refused_with_reason(ctx) -> None:
     assert node.core.controller.config.horizon == 20
     r = node.set_parameters([Parameter("mpc.horizon", value=12)])[0]
     assert r.successful and node.core.controller.config.horizon == 12
-    with pytest.raises(Exception):
+    with pytest.raises(Exception, match="unknown controller"):
         lanempc_node(ctx, "bad", controller="no-such")
     node.destroy_node()
+    # Every controller builds from its parameters, and its fields are live.
+    for name, field, value in [
+        ("pid", "pid.kp", 0.5),
+        ("stanley", "stanley.k", 1.0),
+        ("pure_pursuit", "pure_pursuit.lookahead_min", 0.4),
+        ("lqr", "lqr.r", 2.0),
+    ]:
+        n = lanempc_node(ctx, f"n_{name}", controller=name)
+        assert n.set_parameters([Parameter(field, value=value)])[0].successful
+        assert getattr(n.core.controller.config, field.split(".")[1]) == value
+        n.destroy_node()
 
 
 def test_conversions() -> None:

@@ -179,9 +179,15 @@ class LaneMpcNode(Node):
         if self._camera is not None:
             core.apply_camera(pipe, self._camera, lane.CameraMount(**group("camera_mount")))
         name = core.controller_name(cfg.controller)
-        cfg_cls = core.CONTROLLERS[name][1]
-        ctrl_fields = {k: v for k, v in group(self._prefix(name)).items() if v is not None}
-        ctrl_cfg = cfg_cls(**ctrl_fields) if ctrl_fields else self._default_controller_config(name)
+        default = core.config_fields(self._default_controller_config(name))
+        ctrl: dict[str, Any] = {}
+        for k, v in group(self._prefix(name)).items():
+            if v is None:
+                continue
+            shape = np.shape(default.get(k))
+            # Matrices travel flattened (ROS parameters are at most 1-D).
+            ctrl[k] = np.reshape(v, shape).tolist() if len(shape) > 1 else v
+        ctrl_cfg = core.CONTROLLERS[name][1](**ctrl)
         return core.LaneMpcCore(cfg, params, pipe, ctrl_cfg)
 
     def _on_set(self, params: Sequence[Parameter]) -> SetParametersResult:
