@@ -271,6 +271,30 @@ impl PyScenario {
         Ok(self.inner.validate().map_err(input_fail)?)
     }
 
+    /// Pickle support (``pickle``, ``multiprocessing``, Ray): the scenario's
+    /// exact state as JSON (every field, f64 written shortest-round-trip, so
+    /// the copy is bit-identical).
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, (String,))> {
+        let text = serde_json::to_string(&slf.get().inner).map_err(solver_err)?;
+        Ok((slf.get_type().getattr("_from_state")?, (text,)))
+    }
+
+    /// The inverse of :meth:`__reduce__` (private).
+    #[staticmethod]
+    fn _from_state(text: &str) -> PyResult<Self> {
+        guard(|| {
+            let sc: TbScenario = serde_json::from_str(text)
+                .map_err(|e| input_err(format!("not a pickled Scenario: {e}")))?;
+            Ok(Self::checked(sc)?)
+        })
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<PyScenario>()
+            .is_ok_and(|o| o.get().inner == self.inner)
+    }
+
     fn __repr__(&self) -> String {
         format!(
             "Scenario(name={:?}, scale={:?}, length={:.3}, speed={}, lane_width={}, duration_s={:.3}, closed={})",
@@ -592,6 +616,37 @@ impl PySimConfig {
 
     fn __copy__(&self) -> Self {
         self.clone()
+    }
+
+    /// Pickle support: the keyword arguments that rebuild this config.
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<((), Bound<'py, PyDict>)> {
+        let d = PyDict::new(py);
+        macro_rules! fields {
+            ($($f:ident),*) => { $(d.set_item(stringify!($f), &self.$f)?;)* };
+        }
+        fields!(
+            perception,
+            control_rate_hz,
+            plant_rate_hz,
+            seed,
+            speed,
+            duration_s,
+            speed_kp,
+            accel_limit,
+            speed_source,
+            end_margin_lane_widths,
+            steer_time_constant_s,
+            steer_delay_s,
+            latency_s,
+            noise_e_y_std_m,
+            noise_e_psi_std_rad,
+            camera_rate_hz,
+            drop_probability,
+            sensor_noise_std,
+            reference_range_m,
+            reference_points
+        );
+        Ok(((), d))
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
