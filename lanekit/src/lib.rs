@@ -48,3 +48,9 @@ pub enum ChannelOrder {
     /// Red, green, blue: what the `image` crate decodes.
     Rgb,
 }
+
+// The crate README's example, compiled and run with the doc tests (the README is
+// the crate's page on crates.io; this item is not part of the API).
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

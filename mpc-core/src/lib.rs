@@ -21,3 +21,9 @@ pub use error::MpcError;
 /// The `nalgebra` version this crate's public types use (re-exported so that
 /// bindings can name `SVector`/`SMatrix` without a second dependency).
 pub use nalgebra;
+
+// The crate README's example, compiled and run with the doc tests (the README is
+// the crate's page on crates.io; this item is not part of the API).
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -26,3 +26,9 @@ pub mod sim;
 pub mod tune;
 
 pub use error::TestbedError;
+
+// The crate README's example, compiled and run with the doc tests (the README is
+// the crate's page on crates.io; this item is not part of the API).
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -29,3 +29,9 @@ pub use error::VehicleError;
 pub use model::Model;
 pub use params::VehicleParams;
 pub use path::{FrenetPose, Path, PathPoint};
+
+// The crate README's example, compiled and run with the doc tests (the README is
+// the crate's page on crates.io; this item is not part of the API).
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
