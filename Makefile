@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV   := .venv
 VPY    := $(VENV)/bin/python
 
-.PHONY: help test fmt fmt-check clippy cargo-test py-test venv bench bench-py run fixtures
+.PHONY: help test fmt fmt-check clippy cargo-test py-test venv bench bench-py run fixtures package-check
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "}; {printf "  make %-11s %s\n", $$1, $$2}'
@@ -28,8 +28,8 @@ $(VPY):
 	$(PYTHON) -m venv $(VENV)
 	$(VPY) -m pip install --upgrade pip
 
-venv: $(VPY) ## create .venv and install lanempc (editable) with its test extras
-	$(VPY) -m pip install -e '.[test]'
+venv: $(VPY) ## create .venv and install lanempc (editable) with its test, ROS 2 and Ray extras
+	$(VPY) -m pip install -e '.[test,ros,ray]'
 
 py-test: venv
 	$(VPY) -m mypy.stubtest lanempc
@@ -45,6 +45,9 @@ bench: ## criterion benchmarks (cargo bench -p benches)
 
 run: ## the main job: the seed experiment
 	cargo run --release -p testbed
+
+package-check: ## cargo package + cargo doc for the crates; wheel and sdist installed in fresh venvs and smoke-tested
+	scripts/package/check.sh
 
 fixtures: $(VPY) ## regenerate the reference fixtures from the peer libraries
 	$(VPY) -m pip install -e '.[fixtures]'
