@@ -25,7 +25,7 @@ cam = lane.SynthCamera(lane.SynthConfig.f1tenth_default())
 truth = cam.lane_truth(0.0, 0.1, 0.0)
 est = lane.LanePipeline(lane.PipelineConfig.synthetic_f1tenth()).process(cam.render(0.0, 0.1, 0.0), speed=1.5)
 assert est.status == "ok", est.status
-assert abs(est.offset + truth["lateral_offset"]) < 0.02, (est.offset, truth)
+assert abs(est.offset - truth["lateral_offset"]) < 0.02, (est.offset, truth)
 
 p = vehicle.VehicleParams.f1tenth()
 cmd, diag = mpc.Mpc(p, mpc.MpcConfig(v_ref=1.5)).step(
