@@ -83,9 +83,12 @@ def apply_camera(
     pipe: lane.PipelineConfig, cam: lane.Camera, mount: lane.CameraMount | None = None
 ) -> None:
     """Makes ``pipe`` undistort with ``cam`` (a ``CameraInfo``'s camera,
-    scaled to the pipeline's input and working size) and, where the pipeline
-    supports it, take its metric bird's-eye geometry from ``cam`` and
-    ``mount`` (the camera's pose on the car)."""
+    scaled to the pipeline's input and working size).
+
+    ``mount`` (the camera's pose on the car) is accepted for the metric
+    bird's-eye geometry from camera + mount, which needs a bird's-eye setter
+    on ``PipelineConfig`` that the Python module does not have yet; until
+    then the preset's bird's-eye geometry is kept and ``mount`` is unused."""
     w, h = pipe.input_width, pipe.input_height
     if (cam.width, cam.height) != (w, h):
         cam = cam.scaled(w, h)
@@ -93,9 +96,6 @@ def apply_camera(
         cam = cam.scaled(*pipe.resize)
     if np.any(np.asarray(cam.dist) != 0.0):
         pipe.set_undistort(cam.K, cam.dist)
-    setter = getattr(pipe, "set_birds_eye_mount", None)
-    if setter is not None and mount is not None:
-        setter(cam, mount)
 
 
 @dataclass

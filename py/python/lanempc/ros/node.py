@@ -1,8 +1,8 @@
 """The lanempc ROS 2 node (rclpy): camera frames in, ``geometry_msgs/Twist`` out.
 
 Subscribes ``sensor_msgs/Image`` (``image_topic``), optionally
-``sensor_msgs/CameraInfo`` (``camera_info_topic``: undistortion and the
-bird's-eye geometry from the camera and the ``camera_mount.*`` parameters)
+``sensor_msgs/CameraInfo`` (``camera_info_topic``: undistortion; see
+:func:`lanempc.ros.core.apply_camera` for the bird's-eye geometry)
 and ``nav_msgs/Odometry`` (``odom_topic``: measured speed and yaw rate).
 Each frame runs the lane pipeline and the chosen controller and publishes:
 
