@@ -113,7 +113,7 @@ struct Tap {
 const OUTSIDE: Tap = Tap { idx: 0, w: [0; 4] };
 
 /// A precomputed inverse map with fixed-point bilinear weights: output pixel
-/// `(u, v)` = Σ wᵢ · src[tapᵢ] / 2^15, rounded half up. Built once per
+/// `(u, v)` = Σ wᵢ · src\[tapᵢ\] / 2^15, rounded half up. Built once per
 /// configuration; applying it ([`remap_into`](Self::remap_into)) allocates nothing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RemapTable {
