@@ -184,7 +184,7 @@ class LaneMpcNode(Node):
         for k, v in group(self._prefix(name)).items():
             if v is None:
                 continue
-            shape = np.shape(default.get(k))
+            shape = np.shape(default[k]) if k in default else ()
             # Matrices travel flattened (ROS parameters are at most 1-D).
             ctrl[k] = np.reshape(v, shape).tolist() if len(shape) > 1 else v
         ctrl_cfg = core.CONTROLLERS[name][1](**ctrl)
