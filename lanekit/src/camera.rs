@@ -96,7 +96,11 @@ impl CameraIntrinsics {
         ]
     }
 
-    /// Checks: width and height ≥ 1, `fx`, `fy` finite and > 0, `cx`, `cy`, `skew` finite.
+    /// Checks: width and height ≥ 1 and within the image limits of
+    /// [`crate::io::ImageLimits`] (at most [`crate::io::MAX_IMAGE_SIDE`] px a
+    /// side and [`crate::io::MAX_IMAGE_PIXELS`] pixels: undistortion maps,
+    /// remap tables and synthetic frames are allocated at this size), `fx`,
+    /// `fy` finite and > 0, `cx`, `cy`, `skew` finite.
     pub fn validate(&self) -> Result<(), LaneError> {
         if self.width == 0 || self.height == 0 {
             return Err(LaneError::InvalidConfig(format!(
@@ -104,6 +108,9 @@ impl CameraIntrinsics {
                 self.width, self.height
             )));
         }
+        crate::io::ImageLimits::default()
+            .check(self.width, self.height)
+            .map_err(|m| LaneError::InvalidConfig(format!("camera size {m}")))?;
         if !(self.fx.is_finite() && self.fx > 0.0 && self.fy.is_finite() && self.fy > 0.0) {
             return Err(LaneError::InvalidConfig(format!(
                 "focal lengths fx={} fy={} must be finite and > 0",
@@ -456,10 +463,12 @@ impl CameraModel {
         CameraInfo::from_camera(*self, camera_name).to_yaml()
     }
 
-    /// Reads a ROS `camera_info` YAML file ([`LaneError::Io`] on read failure).
+    /// Reads a ROS `camera_info` YAML file: a regular file (no FIFO or
+    /// device, see [`crate::io`]) of at most [`MAX_CAMERA_INFO_BYTES`] bytes
+    /// ([`LaneError::Io`] otherwise, or on read failure).
     pub fn load_camera_info(path: impl AsRef<std::path::Path>) -> Result<Self, LaneError> {
         let p = path.as_ref();
-        let text = std::fs::read_to_string(p)
+        let text = crate::io::read_text(p, MAX_CAMERA_INFO_BYTES)
             .map_err(|e| LaneError::Io(format!("reading {}: {e}", p.display())))?;
         Self::from_camera_info_yaml(&text)
     }
@@ -475,6 +484,10 @@ impl CameraModel {
             .map_err(|e| LaneError::Io(format!("writing {}: {e}", p.display())))
     }
 }
+
+/// Largest ROS `camera_info` YAML file [`CameraModel::load_camera_info`]
+/// reads, bytes (1 MiB; a real one is about 1 kB).
+pub const MAX_CAMERA_INFO_BYTES: u64 = 1 << 20;
 
 #[inline]
 fn distort(d: &Distortion, xn: [f64; 2]) -> [f64; 2] {

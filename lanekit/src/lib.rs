@@ -23,7 +23,8 @@
 //! - [`search`]: histogram, sliding windows, polynomial fit, tracking, speed-adaptive ROI;
 //! - [`pipeline`]: the configured per-frame chain and the [`search::LaneEstimate`] output;
 //! - [`synth`]: a synthetic camera rendering flat roads (the ground truth of the tests);
-//! - [`calib`]: chessboard detection, intrinsic and extrinsic (mounting) calibration.
+//! - [`calib`]: chessboard detection, intrinsic and extrinsic (mounting) calibration;
+//! - [`io`]: bounded, non-blocking reading of input files (images, camera_info YAML).
 
 pub mod arc;
 pub mod calib;
@@ -32,6 +33,7 @@ pub mod color;
 mod error;
 pub mod filter;
 pub mod geometry;
+pub mod io;
 pub mod pipeline;
 pub mod search;
 pub mod synth;

@@ -69,23 +69,15 @@ pub const SEED_ROTATE_DEG: f64 = 10.0;
 /// requested channel order: [`ChannelOrder::Bgr`] gives what `cv2.imread`
 /// returns (up to JPEG decoder differences of a few levels: the `image`
 /// crate's decoder is not libjpeg), [`ChannelOrder::Rgb`] what
-/// `image::open(path)?.to_rgb8()` gives. [`LaneError::Io`] when the file
-/// cannot be read or decoded, [`LaneError::BadImage`] for an empty image.
+/// `image::open(path)?.to_rgb8()` gives. Only regular files within the size
+/// limits of [`crate::io::ImageLimits`] are read (see [`crate::io::read_image`]).
+/// [`LaneError::Io`] when the file cannot be read or decoded,
+/// [`LaneError::BadImage`] for an empty or too large image.
 pub fn read_image(
     path: impl AsRef<std::path::Path>,
     order: ChannelOrder,
 ) -> Result<RgbImage, LaneError> {
-    let p = path.as_ref();
-    let mut img = image::open(p)
-        .map_err(|e| LaneError::Io(format!("reading {}: {e}", p.display())))?
-        .to_rgb8();
-    if img.width() == 0 || img.height() == 0 {
-        return Err(LaneError::BadImage(format!("{} is empty", p.display())));
-    }
-    if order == ChannelOrder::Bgr {
-        swap_red_blue_mut(&mut img);
-    }
-    Ok(img)
+    crate::io::read_image(path, order)
 }
 
 /// Swaps channels 0 and 2 in place (RGB ↔ BGR).
