@@ -577,7 +577,8 @@ impl CameraInfo {
                 None => Ok(None),
                 Some((_, YamlValue::Matrix { rows, cols, data })) => {
                     let (r, c) = (rows.unwrap_or(0), cols.unwrap_or(0));
-                    if rows.is_some() && cols.is_some() && r * c != data.len() {
+                    // checked: rows and cols come from the file (2^40 x 2^40 overflows).
+                    if rows.is_some() && cols.is_some() && r.checked_mul(c) != Some(data.len()) {
                         return Err(LaneError::Io(format!(
                             "camera_info: `{key}` is {r}x{c} but has {} values",
                             data.len()

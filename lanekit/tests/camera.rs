@@ -303,3 +303,15 @@ fn project_points_parity_with_opencv() {
     }
     println!("projectPoints parity: max error {worst:.3e} px");
 }
+
+#[test]
+fn camera_info_rows_times_cols_cannot_overflow() {
+    // Found by `make fuzz` (camera-yaml): rows x cols from the file were
+    // multiplied unchecked, a panic ("attempt to multiply with overflow")
+    // in debug builds and a wrong comparison in release builds.
+    let text = "image_width: 640\nimage_height: 480\ncamera_matrix:\n  rows: 4294967296\n  cols: 4294967296\n  data: [400, 0, 320, 0, 400, 240, 0, 0, 1]\n";
+    match lanekit::camera::CameraInfo::from_yaml(text) {
+        Err(lanekit::LaneError::Io(m)) => assert!(m.contains("4294967296x4294967296"), "{m}"),
+        other => panic!("expected an Io error, got {other:?}"),
+    }
+}
