@@ -173,9 +173,10 @@ fn lane_err(e: LaneError) -> PyErr {
 
 fn check_pattern(pattern: (i64, i64)) -> PyResult<(usize, usize)> {
     let (c, r) = pattern;
-    if !(2..=1000).contains(&c) || !(2..=1000).contains(&r) {
+    let max = chessboard::MAX_PATTERN_SIDE as i64;
+    if !(2..=max).contains(&c) || !(2..=max).contains(&r) {
         return Err(lerr(format!(
-            "pattern must be (columns, rows) of inner corners, each in [2, 1000], got {pattern:?}"
+            "pattern must be (columns, rows) of inner corners, each in [2, {max}], got {pattern:?}"
         )));
     }
     Ok((c as usize, r as usize))
@@ -1606,22 +1607,12 @@ fn calibrate(
     if imgs.is_empty() {
         return Err(lerr("images is empty: calibration needs chessboard photos"));
     }
-    // The image size only seeds the principal point (as in OpenCV), so
-    // photos a pixel or two larger or smaller than the first (the Udacity set
-    // has 1281x721 ones among 1280x720) are used as they are, like
-    // `testbed calibrate` does; the first photo's size is the camera's.
-    // Sizes that differ by more than 1 % are photos of another camera or
-    // resized ones: an error.
+    // Photos within 1 % of the first one's size are used as they are, the
+    // same rule as `testbed calibrate` (lanekit::calib::check_photo_size).
     let size = (imgs[0].w, imgs[0].h);
-    let close = |a: u32, b: u32| f64::from(a.abs_diff(b)) <= 0.01 * f64::from(b);
     for (i, im) in imgs.iter().enumerate() {
-        if !(close(im.w, size.0) && close(im.h, size.1)) {
-            return Err(lerr(format!(
-                "images must all have the same size (within 1 %): images[0] is {}x{}, images[{i}] \
-                 is {}x{} (W x H px); crop or resize them, or use calibrate_corners",
-                size.0, size.1, im.w, im.h
-            )));
-        }
+        lanekit::calib::check_photo_size("images[0]", size, &format!("images[{i}]"), (im.w, im.h))
+            .map_err(|e| lerr(format!("{e}, or use calibrate_corners")))?;
     }
     let board = ChessboardConfig {
         pattern,

@@ -118,7 +118,8 @@ struct CalibrateArgs {
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
 
-    /// The chessboard photos (PNG or JPEG, all the same size).
+    /// The chessboard photos (PNG or JPEG, all the size of the first within
+    /// 1 %; regular files of at most 16384 px a side and 50 megapixels).
     #[arg(required = true, value_name = "IMAGES")]
     images: Vec<PathBuf>,
 }
@@ -457,16 +458,23 @@ fn calibrate(a: &CalibrateArgs, json: bool) -> Result<(), TestbedError> {
         pattern,
         ..ChessboardConfig::default()
     };
+    board.validate()?;
     let mut views = Vec::new();
     let mut used = Vec::new();
     let mut skipped = Vec::new();
-    let mut size = None;
+    let mut first: Option<(String, (u32, u32))> = None;
     for path in &a.images {
-        let img = lanekit::warp::read_image(path, lanekit::ChannelOrder::Rgb)?;
-        // The image size only seeds the principal point (as in OpenCV), so
-        // photos a pixel larger or smaller (the Udacity set has 1281x721
-        // ones) are used as they are; the first photo's size is reported.
-        size.get_or_insert(img.dimensions());
+        let img = lanekit::io::read_image(path, lanekit::ChannelOrder::Rgb)?;
+        // Photos within 1 % of the first one's size are used as they are
+        // (the first one's size is the camera's), others are an error: the
+        // same rule as Python's lane.calibrate.
+        let label = path.display().to_string();
+        match &first {
+            None => first = Some((label, img.dimensions())),
+            Some((l0, s0)) => {
+                lanekit::calib::check_photo_size(l0, *s0, &label, img.dimensions())?;
+            }
+        }
         let gray = lanekit::color::to_gray(&img, lanekit::ChannelOrder::Rgb);
         match find_chessboard_corners(&gray, &board)? {
             Some(c) => {
@@ -476,7 +484,7 @@ fn calibrate(a: &CalibrateArgs, json: bool) -> Result<(), TestbedError> {
             None => skipped.push(path.display().to_string()),
         }
     }
-    let size = size.unwrap_or((0, 0));
+    let size = first.map_or((0, 0), |f| f.1);
     let mut cfg = CalibrationConfig::default();
     cfg.flags.fix_k3 = a.fix_k3;
     cfg.flags.fix_tangential = a.fix_tangential;

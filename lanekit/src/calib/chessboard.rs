@@ -59,11 +59,14 @@ use image::GrayImage;
 
 use crate::LaneError;
 
+/// Most inner corners along one side of a board ([`ChessboardConfig::pattern`]).
+pub const MAX_PATTERN_SIDE: usize = 1000;
+
 /// Detector configuration. All lengths in pixels.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChessboardConfig {
     /// Number of inner corners `(columns, rows)`, e.g. `(9, 6)` for a board
-    /// of 10 × 7 squares. Each at least 2.
+    /// of 10 × 7 squares. Each in `2..=`[`MAX_PATTERN_SIDE`].
     pub pattern: (usize, usize),
     /// Half size of the sub-pixel refinement window, px (the window is
     /// `2·subpix_window + 1` pixels wide; OpenCV's `winSize`). At least 1.
@@ -118,9 +121,10 @@ impl ChessboardConfig {
     /// Checks every field against the rule in its documentation.
     pub fn validate(&self) -> Result<(), LaneError> {
         let bad = |m: &str| Err(LaneError::InvalidConfig(format!("ChessboardConfig: {m}")));
-        if self.pattern.0 < 2 || self.pattern.1 < 2 {
+        let side = 2..=MAX_PATTERN_SIDE;
+        if !(side.contains(&self.pattern.0) && side.contains(&self.pattern.1)) {
             return Err(LaneError::Calibration(format!(
-                "chessboard pattern {}x{} inner corners: each side must be at least 2",
+                "chessboard pattern {}x{} inner corners: each side must be in 2..={MAX_PATTERN_SIDE} (MAX_PATTERN_SIDE)",
                 self.pattern.0, self.pattern.1
             )));
         }
@@ -200,6 +204,10 @@ pub fn find_chessboard_corners(
             "find_chessboard_corners: empty image".into(),
         ));
     }
+    // About 20 bytes of working memory per pixel: bounded like a decoded file.
+    crate::io::ImageLimits::default()
+        .check(w, h)
+        .map_err(|m| LaneError::BadImage(format!("find_chessboard_corners: {m}")))?;
     let (w, h) = (w as usize, h as usize);
     let raw: Vec<f32> = gray.as_raw().iter().map(|&p| f32::from(p)).collect();
     let img = Plane { w, h, data: raw };
