@@ -50,6 +50,10 @@ use crate::pid::{check_step_inputs, fill_diag, positive, project};
 use crate::riccati::dare;
 use crate::{Command, Controller, Diagnostics, MpcError, VehicleState};
 
+/// Most grid speeds of the gain table ([`LqrConfig::speed_points`]): one
+/// DARE each at construction and at every redesign.
+pub const MAX_SPEED_POINTS: usize = 10_000;
+
 /// Configuration of [`Lqr`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LqrConfig {
@@ -65,7 +69,7 @@ pub struct LqrConfig {
     pub speed_min: f64,
     /// Highest speed of the gain table, m/s (≥ `speed_min`; above it the gains at `speed_max`).
     pub speed_max: f64,
-    /// Number of grid speeds (≥ 2 unless `speed_min == speed_max`).
+    /// Number of grid speeds (2..=[`MAX_SPEED_POINTS`]; 1 only when `speed_min == speed_max`).
     pub speed_points: usize,
     /// Add the curvature feedforward `δ_ff` (module docs).
     pub feedforward: bool,
@@ -115,10 +119,10 @@ impl LqrConfig {
         }
         if self.speed_points == 0
             || (self.speed_points == 1 && self.speed_max > self.speed_min)
-            || self.speed_points > 10_000
+            || self.speed_points > MAX_SPEED_POINTS
         {
             return Err(MpcError::InvalidConfig(format!(
-                "speed_points = {} must be in 2..=10000 (1 only when speed_min == speed_max)",
+                "speed_points = {} must be in 2..={MAX_SPEED_POINTS} (MAX_SPEED_POINTS; 1 only when speed_min == speed_max)",
                 self.speed_points
             )));
         }

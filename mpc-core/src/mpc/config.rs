@@ -8,6 +8,13 @@ use vehicle_models::VehicleParams;
 /// commands holds; `delay_steps` and `delay_s / dt` are clamped to it.
 pub const MAX_DELAY_STEPS: usize = 64;
 
+/// Largest prediction horizon (stages) [`MpcConfig::validate`] accepts. The
+/// condensed QP is dense in the horizon (memory ∝ N², about 60 B × N²: 6 GB
+/// at N = 10 000) and an interior-point solve costs ∝ N³, so a horizon of
+/// 100 000 would abort the process on allocation; 500 stages (16 MB) is far
+/// beyond any useful look-ahead (N = 10–50 in practice).
+pub const MAX_HORIZON: usize = 500;
+
 /// Prediction model of the lateral dynamics, linearised about the reference.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PredictionModel {
@@ -148,7 +155,7 @@ pub struct MpcConfig {
     pub model: PredictionModel,
     /// Time or distance stages.
     pub discretization: Discretization,
-    /// Number of stages (≥ 1).
+    /// Number of stages (1..=[`MAX_HORIZON`]).
     pub horizon: usize,
     /// Condensed or sparse QP.
     pub formulation: Formulation,
@@ -241,8 +248,11 @@ fn nonneg(name: &str, v: f64) -> Result<(), MpcError> {
 impl MpcConfig {
     /// Check every rule stated on the fields.
     pub fn validate(&self) -> Result<(), MpcError> {
-        if self.horizon == 0 {
-            return Err(MpcError::InvalidConfig("horizon must be >= 1".into()));
+        if !(1..=MAX_HORIZON).contains(&self.horizon) {
+            return Err(MpcError::InvalidConfig(format!(
+                "horizon must be in 1..={MAX_HORIZON} (MAX_HORIZON), got {}",
+                self.horizon
+            )));
         }
         if let PredictionModel::Kinematic {
             steer_time_constant,
@@ -262,12 +272,15 @@ impl MpcConfig {
         }
         if let Formulation::Condensed { move_blocking } = &self.formulation {
             if !move_blocking.is_empty() {
-                if move_blocking.contains(&0) {
-                    return Err(MpcError::InvalidConfig(
-                        "formulation.move_blocking: block lengths must be >= 1".into(),
-                    ));
+                if move_blocking.iter().any(|&b| b == 0 || b > self.horizon) {
+                    return Err(MpcError::InvalidConfig(format!(
+                        "formulation.move_blocking: block lengths must be in 1..=horizon ({})",
+                        self.horizon
+                    )));
                 }
-                let total: usize = move_blocking.iter().sum();
+                // Each block ≤ horizon ≤ MAX_HORIZON: the sum cannot overflow
+                // before it exceeds the horizon.
+                let total: usize = move_blocking.iter().take(self.horizon + 1).sum();
                 if total != self.horizon {
                     return Err(MpcError::InvalidConfig(format!(
                         "formulation.move_blocking: blocks sum to {total}, horizon is {}",

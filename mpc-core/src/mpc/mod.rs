@@ -56,7 +56,7 @@ mod sparse;
 
 pub use config::{
     Discretization, Formulation, LaneBounds, MpcConfig, MpcWeights, PredictionModel,
-    MAX_DELAY_STEPS,
+    MAX_DELAY_STEPS, MAX_HORIZON,
 };
 pub use model::{DynamicErrorModel, KinematicErrorModel, Stage};
 pub use problem::{LaneData, ProblemData};
