@@ -100,6 +100,9 @@ pub struct FrenetPose {
 const SUB: usize = 16;
 /// Largest accepted waypoint coordinate magnitude, m.
 const MAX_COORD: f64 = 1e100;
+/// Most waypoints [`Path::from_waypoints`] accepts (a path keeps about
+/// 0.4 kB of spline and arc-length table per waypoint, so 0.4 GB at the limit).
+pub const MAX_WAYPOINTS: usize = 1_000_000;
 /// Default half-width of the windowed search around a hint, m.
 const DEFAULT_WINDOW: f64 = 2.0;
 
@@ -243,7 +246,8 @@ impl Path {
     /// spline re-parameterised by arc length; `closed` makes it periodic (C²
     /// across the seam, do not repeat the first point — a repeated last
     /// point is dropped). Errors: [`VehicleError::Geometry`] for non-finite
-    /// points or too few distinct points (see the module docs).
+    /// points, too few distinct points (see the module docs) or more than
+    /// [`MAX_WAYPOINTS`].
     pub fn from_waypoints(points: &[[f64; 2]], closed: bool) -> Result<Path, VehicleError> {
         let mut p = Path::empty();
         p.set_waypoints(points, closed)?;
@@ -258,6 +262,12 @@ impl Path {
     /// expected for validated input) the error is returned and the path
     /// becomes the straight segment from the first to the last point.
     pub fn set_waypoints(&mut self, points: &[[f64; 2]], closed: bool) -> Result<(), VehicleError> {
+        if points.len() > MAX_WAYPOINTS {
+            return Err(VehicleError::Geometry(format!(
+                "{} waypoints, more than the limit of {MAX_WAYPOINTS}",
+                points.len()
+            )));
+        }
         if points
             .iter()
             .any(|p| !p[0].is_finite() || !p[1].is_finite())

@@ -496,3 +496,20 @@ mod prop {
         }
     }
 }
+
+#[test]
+fn waypoint_count_is_bounded() {
+    // Issue 16: every size a user controls has a documented limit.
+    use vehicle_models::path::MAX_WAYPOINTS;
+    let pts: Vec<[f64; 2]> = (0..=MAX_WAYPOINTS).map(|i| [i as f64, 0.0]).collect();
+    match Path::from_waypoints(&pts, false) {
+        Err(vehicle_models::VehicleError::Geometry(m)) => {
+            assert!(m.contains(&MAX_WAYPOINTS.to_string()), "{m}")
+        }
+        other => panic!(
+            "expected a Geometry error, got {:?}",
+            other.map(|p| p.length())
+        ),
+    }
+    assert!(Path::from_waypoints(&pts[..1000], false).is_ok());
+}
