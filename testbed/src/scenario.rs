@@ -70,6 +70,11 @@
 //! | `duration_s` | number (s) | default: time to the end + 10 % (closed: one lap) |
 //! | `initial` | table `{ s, e_y, e_psi, v }`, each optional | default s = 2 lane widths (0 on closed tracks), on the centre line, at the profile speed |
 //!
+//! Limits: [`Scenario::load`] reads only a regular file (a FIFO or a device
+//! such as `/dev/zero` is an error at once) of at most
+//! [`MAX_SCENARIO_FILE_BYTES`] (16 MiB); a road has at most [`MAX_VERTICES`]
+//! waypoints and densifies to at most as many vertices.
+//!
 //! Unknown keys are rejected. Syntax and type errors give
 //! [`TestbedError::Parse`], values out of range (NaN, negative speed, one
 //! waypoint, a curve tighter than half the lane width) give
@@ -1337,8 +1342,8 @@ fn default_road_name() -> String {
     "custom".into()
 }
 
-/// Most vertices a densified file road may have.
-const MAX_VERTICES: usize = 500_000;
+/// Most waypoints of a file road, and most vertices it may densify to.
+pub const MAX_VERTICES: usize = 500_000;
 
 impl RoadSpec {
     /// The scenario (validated): the waypoints are fitted with a cubic
@@ -1357,6 +1362,12 @@ impl RoadSpec {
             return Err(TestbedError::config(format!(
                 "scenario {name}: waypoint {i} is not finite: {:?}",
                 self.waypoints[i]
+            )));
+        }
+        if self.waypoints.len() > MAX_VERTICES {
+            return Err(TestbedError::config(format!(
+                "scenario {name}: {} waypoints, more than the limit of {MAX_VERTICES}",
+                self.waypoints.len()
             )));
         }
         let need = if self.closed { 3 } else { 2 };
@@ -1485,6 +1496,63 @@ pub enum ScenarioFile {
 
 const STR_LABEL: &str = "<string>";
 
+/// Deepest nesting of arrays and tables a scenario file may have (the schema
+/// needs three: a JSON file, its speed table, a row). Deeper text is refused
+/// before it is parsed, because the parsers recurse once per level and each
+/// level of the tagged file format is costly: `make fuzz` found that a JSON
+/// file of 127 nested `[` (within serde_json's own limit of 128) overflowed
+/// a 2 MB thread stack and aborted the process.
+pub const MAX_NESTING_DEPTH: usize = 32;
+
+/// Errors with [`TestbedError::Parse`] when brackets and braces outside
+/// strings and comments nest deeper than [`MAX_NESTING_DEPTH`]. `json`
+/// selects JSON's lexical rules (only `"` strings, no comments), else TOML's
+/// (`"` and `'` strings, their triple-quoted forms, `#` comments).
+fn check_nesting(s: &str, label: &str, json: bool) -> Result<(), TestbedError> {
+    let b = s.as_bytes();
+    let (mut depth, mut max, mut i) = (0usize, 0usize, 0usize);
+    while i < b.len() {
+        match b[i] {
+            b'[' | b'{' => {
+                depth += 1;
+                max = max.max(depth);
+            }
+            b']' | b'}' => depth = depth.saturating_sub(1),
+            b'#' if !json => {
+                while i < b.len() && b[i] != b'\n' {
+                    i += 1;
+                }
+            }
+            q @ (b'"' | b'\'') if q == b'"' || !json => {
+                let triple = !json && b[i..].starts_with(&[q, q, q]);
+                let close: &[u8] = if triple { &[q, q, q] } else { &[q] };
+                i += close.len();
+                while i < b.len() && !b[i..].starts_with(close) {
+                    // Escapes only in basic ("...") strings.
+                    i += if b[i] == b'\\' && q == b'"' { 2 } else { 1 };
+                }
+                i += close.len() - 1;
+            }
+            _ => {}
+        }
+        if max > MAX_NESTING_DEPTH {
+            return Err(TestbedError::Parse {
+                path: label.to_string(),
+                message: format!(
+                    "arrays and tables nest more than {MAX_NESTING_DEPTH} deep (MAX_NESTING_DEPTH)"
+                ),
+            });
+        }
+        i += 1;
+    }
+    Ok(())
+}
+
+/// Largest scenario file [`ScenarioFile::load`] reads, bytes (16 MiB, room
+/// for several hundred thousand waypoints; a file road has at most
+/// [`MAX_VERTICES`] waypoints and densifies to at most as many vertices).
+pub const MAX_SCENARIO_FILE_BYTES: u64 = 16 << 20;
+
 impl ScenarioFile {
     /// Parses TOML text. Errors: [`TestbedError::Parse`].
     pub fn from_toml_str(s: &str) -> Result<Self, TestbedError> {
@@ -1497,6 +1565,7 @@ impl ScenarioFile {
     }
 
     fn parse_toml(s: &str, label: &str) -> Result<Self, TestbedError> {
+        check_nesting(s, label, false)?;
         toml::from_str(s).map_err(|e| TestbedError::Parse {
             path: label.to_string(),
             message: e.to_string().trim_end().to_string(),
@@ -1504,15 +1573,19 @@ impl ScenarioFile {
     }
 
     fn parse_json(s: &str, label: &str) -> Result<Self, TestbedError> {
+        check_nesting(s, label, true)?;
         serde_json::from_str(s).map_err(|e| TestbedError::Parse {
             path: label.to_string(),
             message: e.to_string(),
         })
     }
 
-    /// Reads a `.toml` or `.json` file (extension case-insensitive).
-    /// Errors: [`TestbedError::Io`], [`TestbedError::Parse`],
-    /// [`TestbedError::InvalidConfig`] for other extensions.
+    /// Reads a `.toml` or `.json` file (extension case-insensitive): a
+    /// regular file (not a FIFO or device: it is opened without blocking and
+    /// checked, see `lanekit::io`) of at most [`MAX_SCENARIO_FILE_BYTES`].
+    /// Errors: [`TestbedError::Io`] (unreadable, not a regular file, too
+    /// large), [`TestbedError::Parse`], [`TestbedError::InvalidConfig`] for
+    /// other extensions.
     pub fn load(path: &std::path::Path) -> Result<Self, TestbedError> {
         let label = path.display().to_string();
         let ext = path
@@ -1528,9 +1601,11 @@ impl ScenarioFile {
                 )))
             }
         };
-        let text = std::fs::read_to_string(path).map_err(|source| TestbedError::Io {
-            path: label.clone(),
-            source,
+        let text = lanekit::io::read_text(path, MAX_SCENARIO_FILE_BYTES).map_err(|source| {
+            TestbedError::Io {
+                path: label.clone(),
+                source,
+            }
         })?;
         if toml {
             Self::parse_toml(&text, &label)
