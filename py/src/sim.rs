@@ -36,7 +36,8 @@ fn fail(e: TestbedError) -> Fail {
         TestbedError::InvalidConfig(_)
         | TestbedError::Unknown { .. }
         | TestbedError::Parse { .. }
-        | TestbedError::Io { .. } => Fail::Input(e.to_string()),
+        | TestbedError::Io { .. }
+        | TestbedError::TooFewSamples { .. } => Fail::Input(e.to_string()),
         other => Fail::Solver(other.to_string()),
     }
 }

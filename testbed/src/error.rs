@@ -51,6 +51,17 @@ pub enum TestbedError {
     /// An error from `lanekit` (camera, pipeline, synthetic renderer).
     #[error(transparent)]
     Lane(#[from] lanekit::LaneError),
+    /// A run recorded fewer control periods than a result needs
+    /// (`sim::MIN_RUN_SAMPLES`); `reason` says why it stopped.
+    #[error("the run recorded {samples} control period(s), fewer than the {min} a result needs: {reason}")]
+    TooFewSamples {
+        /// Control periods recorded.
+        samples: usize,
+        /// The minimum (`sim::MIN_RUN_SAMPLES`).
+        min: usize,
+        /// Why the run stopped (the abort reason, or the end of the road).
+        reason: String,
+    },
     /// The simulated plant state became non-finite.
     #[error("plant state became non-finite at t = {t_s} s")]
     NonFinite {

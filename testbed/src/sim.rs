@@ -167,7 +167,11 @@ impl SimConfig {
     /// most [`MAX_PLANT_RATE_HZ`] and at most [`MAX_PLANT_SUBSTEPS`] plant
     /// steps per control period. Values inside the ranges `validate` checks
     /// can still ask for more memory than exists (a 1e12 s latency); this is
-    /// an error here instead of an allocation failure.
+    /// an error here instead of an allocation failure. It also refuses runs
+    /// that could not record [`MIN_RUN_SAMPLES`] periods (see
+    /// `check_run_length`: a speed above the car's `v_max`, a duration under
+    /// two periods, an open road that ends before the start plus the end
+    /// margin). The CLI and the Python bindings call this same check.
     pub fn validate_for(&self, scenario: &Scenario) -> Result<(), TestbedError> {
         self.validate()?;
         let duration = self.duration_s.unwrap_or(scenario.duration_s);
@@ -201,6 +205,41 @@ impl SimConfig {
                 "plant_rate_hz / control_rate_hz = {sub} plant steps per period, more than {MAX_PLANT_SUBSTEPS}"
             )));
         }
+        self.check_run_length(scenario, duration)
+    }
+
+    /// The part of [`Self::validate_for`] that makes sure a run can record
+    /// [`MIN_RUN_SAMPLES`] control periods: speeds within the car's top
+    /// speed (`VehicleParams::v_max`), on an open road a start before the
+    /// point where the run stops (`end_margin_lane_widths` lane widths
+    /// before the end), and a duration of at least that many periods.
+    fn check_run_length(&self, scenario: &Scenario, duration: f64) -> Result<(), TestbedError> {
+        let v_max = scenario.vehicle().v_max;
+        let v = self
+            .nominal_speed(scenario)
+            .max(scenario.initial.v.unwrap_or(0.0));
+        if v > v_max {
+            return Err(TestbedError::config(format!(
+                "speed {v:?} m/s is above the top speed of the scenario's car ({v_max} m/s, VehicleParams::v_max)"
+            )));
+        }
+        if !scenario.closed {
+            let (len, lw) = (scenario.centerline_length(), scenario.road.lane_width);
+            let end = len - self.end_margin_lane_widths * lw;
+            if scenario.initial.s >= end {
+                return Err(TestbedError::config(format!(
+                    "scenario {}: the run would stop before it starts: open roads stop end_margin_lane_widths ({}) × lane width ({lw} m) before the end of the {len:.3} m road, at s = {end:.3} m, and the car starts at s = {} m",
+                    scenario.name, self.end_margin_lane_widths, scenario.initial.s
+                )));
+            }
+        }
+        let periods = (duration * self.control_rate_hz).round();
+        if periods < MIN_RUN_SAMPLES as f64 {
+            return Err(TestbedError::config(format!(
+                "duration {duration:?} s at {} Hz is {periods} control periods; a run needs at least {MIN_RUN_SAMPLES} (MIN_RUN_SAMPLES)",
+                self.control_rate_hz
+            )));
+        }
         Ok(())
     }
 
@@ -210,6 +249,10 @@ impl SimConfig {
     }
 }
 
+/// Fewest control periods a run must record ([`run_with`] errors with
+/// [`TestbedError::TooFewSamples`] otherwise): every metric of the summary
+/// is defined from two samples on (rates need a pair).
+pub const MIN_RUN_SAMPLES: usize = 2;
 /// Most control periods of one run, and most periods of perception latency
 /// (the time series and the latency queue are preallocated).
 pub const MAX_CONTROL_PERIODS: f64 = 1_000_000.0;
@@ -298,6 +341,12 @@ fn initial_state(scenario: &Scenario, path: &Path, v0: f64, wheelbase: f64) -> S
 
 /// Runs `scenario` with an already built controller. The returned
 /// [`Run::controller`] is the controller's [`Controller::name`].
+///
+/// Errors: [`SimConfig::validate_for`], the scenario's own validation, and
+/// [`TestbedError::TooFewSamples`] when the run recorded fewer than
+/// [`MIN_RUN_SAMPLES`] control periods (a run without metrics is not a
+/// result); a run that stops early after that is an `Ok` run with
+/// `completed = false` and its `abort_reason`.
 pub fn run_with(
     scenario: &Scenario,
     ctrl: &mut dyn Controller,
@@ -507,6 +556,18 @@ pub fn run_with(
             abort_reason = Some(format!("plant state became non-finite at t = {t:.3} s"));
             break;
         }
+    }
+    if ts.len() < MIN_RUN_SAMPLES {
+        return Err(TestbedError::TooFewSamples {
+            samples: ts.len(),
+            min: MIN_RUN_SAMPLES,
+            reason: abort_reason.unwrap_or_else(|| {
+                format!(
+                    "the car passed the end of the road (s = {end_s:.3} m) within {} control period(s)",
+                    ts.len()
+                )
+            }),
+        });
     }
     let w = params.width;
     let threshold = |lane: f64| {
