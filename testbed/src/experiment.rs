@@ -258,7 +258,8 @@ pub struct SeedReport {
 }
 
 /// Writes the outputs of one compared scenario into `dir`: one CSV per run
-/// and the four figures `<scenario>_<perception>_*.png`. Returns the paths.
+/// and the four figures `<scenario>_<perception>_*.png` (names through
+/// [`report::file_component`]: always inside `dir`). Returns the paths.
 pub fn write_outputs(dir: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, TestbedError> {
     let mut files = Vec::new();
     for r in runs {
@@ -267,7 +268,7 @@ pub fn write_outputs(dir: &Path, runs: &[Run]) -> Result<Vec<PathBuf>, TestbedEr
     if let Some(r) = runs.first() {
         files.extend(plot::write_figures(
             dir,
-            &format!("{}_{}", r.scenario, r.perception),
+            &report::output_prefix(&r.scenario, &r.perception),
             runs,
         )?);
     }

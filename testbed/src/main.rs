@@ -757,10 +757,10 @@ fn write_run_outputs(
     summary: &testbed::metrics::Summary,
     single: bool,
 ) -> Result<(), TestbedError> {
-    let mut prefix = format!("{}_{}", summary.scenario, summary.perception);
+    let mut prefix = report::output_prefix(&summary.scenario, &summary.perception);
     if single {
         if let Some(r) = runs.first() {
-            prefix = format!("{prefix}_{}", r.controller);
+            prefix = format!("{prefix}_{}", report::file_component(&r.controller));
         }
     }
     report::write_json(&dir.join(format!("{prefix}_summary.json")), summary)?;

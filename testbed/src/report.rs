@@ -216,9 +216,68 @@ pub fn csv_string(ts: &TimeSeries) -> String {
     s
 }
 
-/// File name of a run's CSV: `<scenario>_<perception>_<controller>.csv`.
+/// Longest file-name component [`file_component`] returns, bytes.
+pub const MAX_FILE_COMPONENT_BYTES: usize = 100;
+
+/// `name` made safe as (part of) one file name inside an output folder:
+/// every character other than a letter, a digit, `-`, `_`, `.` or `+`
+/// (path separators, `..` hops are then harmless, spaces, control
+/// characters) becomes `_`, a leading `.` (hidden file, `..`) or an empty
+/// name gets a `_` in front, and the result is cut to
+/// [`MAX_FILE_COMPONENT_BYTES`]. Scenario names come from scenario files,
+/// so `name = "../escaped"` or `"/tmp/x"` must not write outside `--out`;
+/// the reports keep the name as given. Idempotent.
+///
+/// ```
+/// use testbed::report::file_component;
+/// assert_eq!(file_component("lane-change"), "lane-change");
+/// assert_eq!(file_component("../escaped"), "_.._escaped");
+/// assert_eq!(file_component("/tmp/x y"), "_tmp_x_y");
+/// assert_eq!(file_component(""), "_");
+/// ```
+pub fn file_component(name: &str) -> String {
+    let mut s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_alphanumeric() || matches!(c, '-' | '_' | '.' | '+') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.is_empty() || s.starts_with('.') {
+        s.insert(0, '_');
+    }
+    if s.len() > MAX_FILE_COMPONENT_BYTES {
+        let mut end = MAX_FILE_COMPONENT_BYTES;
+        while !s.is_char_boundary(end) {
+            end -= 1;
+        }
+        s.truncate(end);
+    }
+    s
+}
+
+/// Prefix of the output files of one scenario and perception,
+/// `<scenario>_<perception>`, each part through [`file_component`] (the
+/// figures are `<prefix>_*.png`, the CLI's summary `<prefix>[_<controller>]_summary.json`).
+pub fn output_prefix(scenario: &str, perception: &str) -> String {
+    format!(
+        "{}_{}",
+        file_component(scenario),
+        file_component(perception)
+    )
+}
+
+/// File name of a run's CSV: `<scenario>_<perception>_<controller>.csv`,
+/// each part through [`file_component`].
 pub fn csv_file_name(run: &Run) -> String {
-    format!("{}_{}_{}.csv", run.scenario, run.perception, run.controller)
+    format!(
+        "{}_{}.csv",
+        output_prefix(&run.scenario, &run.perception),
+        file_component(&run.controller)
+    )
 }
 
 /// Writes the run's time series to `<dir>/<scenario>_<perception>_<controller>.csv`
