@@ -319,14 +319,11 @@ fn controllers_arg(obj: &Bound<'_, PyAny>) -> PyResult<Vec<ControllerKind>> {
     if names.is_empty() {
         return Err(input_err("controllers must name at least one controller"));
     }
-    let mut kinds = Vec::with_capacity(names.len());
-    for n in &names {
-        let k = parse_controller(n)?;
-        if kinds.contains(&k) {
-            return Err(input_err(format!("controller {n:?} is given twice")));
-        }
-        kinds.push(k);
-    }
+    let kinds = names
+        .iter()
+        .map(|n| parse_controller(n))
+        .collect::<Result<Vec<_>, _>>()?;
+    experiment::check_controllers(&kinds).map_err(input_fail)?;
     Ok(kinds)
 }
 

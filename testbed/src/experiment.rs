@@ -22,6 +22,15 @@ use crate::scenario::{Scale, Scenario};
 use crate::sim::{self, SimConfig};
 use crate::{plot, TestbedError};
 
+/// Most worker threads `testbed --jobs` accepts: runs are CPU-bound, so
+/// threads beyond the cores only cost memory (each has its own stack), and
+/// a hundred thousand of them never get going.
+pub const MAX_JOBS: usize = 256;
+
+/// Most runs of one [`sweep`] (scenarios × speeds × noise levels ×
+/// controllers).
+pub const MAX_SWEEP_RUNS: usize = 1_000_000;
+
 /// Noise level of a perception (see [`Summary::noise`]): the lateral noise
 /// standard deviation (m) for truth, the sensor noise standard deviation
 /// (grey levels) for the camera.
@@ -42,22 +51,39 @@ pub fn with_noise(p: &PerceptionConfig, level: f64) -> PerceptionConfig {
     p
 }
 
+/// Checks a list of controllers to run side by side: at least one, none
+/// twice (a repeated controller would run again with the same seed and give
+/// the same row twice, and its CSV would overwrite the first). The CLI's
+/// `--controllers` and the Python `controllers=` arguments go through this.
+///
+/// Errors: [`TestbedError::InvalidConfig`] naming the repeated controller.
+pub fn check_controllers(kinds: &[ControllerKind]) -> Result<(), TestbedError> {
+    if kinds.is_empty() {
+        return Err(TestbedError::config("at least one controller is needed"));
+    }
+    for (i, k) in kinds.iter().enumerate() {
+        if kinds[..i].contains(k) {
+            return Err(TestbedError::config(format!(
+                "controller {k} is given twice"
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Runs every controller of `kinds` on `scenario` with `cfg` (in parallel)
 /// and summarises them; runs and summary rows are in the order of `kinds`.
 ///
-/// Errors: [`TestbedError::InvalidConfig`] when `kinds` is empty, or the
-/// first error of a run.
+/// Errors: [`TestbedError::InvalidConfig`] when `kinds` is empty or names a
+/// controller twice ([`check_controllers`]), as
+/// [`SimConfig::validate_for`], or the first error of a run.
 pub fn compare(
     scenario: &Scenario,
     kinds: &[ControllerKind],
     cfg: &SimConfig,
 ) -> Result<(Vec<Run>, Summary), TestbedError> {
-    if kinds.is_empty() {
-        return Err(TestbedError::config(
-            "compare needs at least one controller",
-        ));
-    }
-    cfg.validate()?;
+    check_controllers(kinds)?;
+    cfg.validate_for(scenario)?;
     let runs: Vec<Run> = kinds
         .par_iter()
         .map(|k| sim::run(scenario, *k, cfg))
@@ -88,14 +114,15 @@ pub struct SweepSpec {
 /// nesting order, each with one row per controller in `spec.controllers`
 /// order.
 ///
-/// Errors: [`TestbedError::InvalidConfig`] for an empty scenario or
-/// controller list or an invalid speed/noise, or the first run's error.
+/// Errors: [`TestbedError::InvalidConfig`] for an empty scenario list, a
+/// controller list [`check_controllers`] refuses, an invalid speed/noise
+/// ([`SimConfig::validate_for`] of every cell, before the first run), more
+/// than [`MAX_SWEEP_RUNS`] runs, or the first run's error.
 pub fn sweep(spec: &SweepSpec) -> Result<Vec<Summary>, TestbedError> {
-    if spec.scenarios.is_empty() || spec.controllers.is_empty() {
-        return Err(TestbedError::config(
-            "sweep needs at least one scenario and one controller",
-        ));
+    if spec.scenarios.is_empty() {
+        return Err(TestbedError::config("sweep needs at least one scenario"));
     }
+    check_controllers(&spec.controllers)?;
     let speeds: Vec<Option<f64>> = if spec.speeds.is_empty() {
         vec![spec.base.speed]
     } else {
@@ -121,10 +148,16 @@ pub fn sweep(spec: &SweepSpec) -> Result<Vec<Summary>, TestbedError> {
                     perception: with_noise(&spec.base.perception, *n),
                     ..spec.base.clone()
                 };
-                cfg.validate()?;
+                cfg.validate_for(sc)?;
                 cells.push((sc, cfg, *n));
             }
         }
+    }
+    let total = cells.len().saturating_mul(spec.controllers.len());
+    if total > MAX_SWEEP_RUNS {
+        return Err(TestbedError::config(format!(
+            "sweep of {total} runs, more than the limit of {MAX_SWEEP_RUNS} (MAX_SWEEP_RUNS)"
+        )));
     }
     let jobs: Vec<(usize, ControllerKind)> = (0..cells.len())
         .flat_map(|c| spec.controllers.iter().map(move |k| (c, *k)))
@@ -140,22 +173,27 @@ pub fn sweep(spec: &SweepSpec) -> Result<Vec<Summary>, TestbedError> {
     } else {
         ProgressBar::hidden()
     };
-    let runs: Vec<Run> = jobs
+    // Each run is summarised as soon as it ends, so a sweep keeps one
+    // summary row per run, not every time series.
+    let rows: Vec<Summary> = jobs
         .par_iter()
         .map(|(c, k)| {
-            let (sc, cfg, _) = &cells[*c];
-            let r = sim::run(sc, *k, cfg);
+            let (sc, cfg, n) = &cells[*c];
+            let r = sim::run(sc, *k, cfg).and_then(|r| Summary::from_runs(&[r], Some(*n)));
             bar.inc(1);
             r
         })
         .collect::<Result<_, _>>()?;
     bar.finish_and_clear();
     let per = spec.controllers.len();
-    cells
-        .iter()
-        .zip(runs.chunks(per))
-        .map(|((_, _, n), rs)| Summary::from_runs(rs, Some(*n)))
-        .collect()
+    Ok(rows
+        .chunks(per)
+        .filter_map(|part| {
+            let mut s = part.first()?.clone();
+            s.controllers = part.iter().flat_map(|p| p.controllers.clone()).collect();
+            Some(s)
+        })
+        .collect())
 }
 
 /// Pools the summaries of one controller over several runs (for example the

@@ -47,9 +47,9 @@ struct Cli {
     #[arg(long, global = true)]
     json: bool,
 
-    /// Number of parallel runs (rayon threads); default: one per CPU. Use 1
-    /// for clean controller and perception timings.
-    #[arg(long, global = true, value_name = "N")]
+    /// Number of parallel runs (rayon threads, 1..=256); default: one per
+    /// CPU. Use 1 for clean controller and perception timings.
+    #[arg(long, global = true, value_name = "N", value_parser = parse_jobs)]
     jobs: Option<usize>,
 }
 
@@ -329,6 +329,22 @@ struct SweepArgs {
     sim: SimArgs,
 }
 
+/// `--jobs`: a thread count in `1..=MAX_JOBS` (a usage error otherwise).
+fn parse_jobs(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|e| format!("not a thread count: {e}"))?;
+    if (1..=experiment::MAX_JOBS).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!(
+            "must be in 1..={} (testbed::experiment::MAX_JOBS), got {n}",
+            experiment::MAX_JOBS
+        ))
+    }
+}
+
 fn perception(p: PerceptionArg, noise: Option<f64>) -> PerceptionConfig {
     let base = match p {
         PerceptionArg::Truth => PerceptionConfig::truth(),
@@ -407,9 +423,6 @@ fn main() -> ExitCode {
 
 fn real_main(cli: Cli) -> Result<(), TestbedError> {
     if let Some(n) = cli.jobs {
-        if n == 0 {
-            return Err(TestbedError::config("--jobs must be at least 1"));
-        }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()
@@ -585,6 +598,7 @@ fn tune(a: &TuneArgs, json: bool) -> Result<(), TestbedError> {
         .iter()
         .map(|s| Scenario::resolve(s, a.sim.scale.into()))
         .collect::<Result<Vec<_>, _>>()?;
+    experiment::check_controllers(&a.controllers)?;
     let cfg = sim_config(&a.sim, PerceptionConfig::truth(), None)?;
     let mut results = Vec::new();
     let mut text = String::from(
