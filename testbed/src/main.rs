@@ -47,9 +47,9 @@ struct Cli {
     #[arg(long, global = true)]
     json: bool,
 
-    /// Number of parallel runs (rayon threads); default: one per CPU. Use 1
-    /// for clean controller and perception timings.
-    #[arg(long, global = true, value_name = "N")]
+    /// Number of parallel runs (rayon threads, 1..=256); default: one per
+    /// CPU. Use 1 for clean controller and perception timings.
+    #[arg(long, global = true, value_name = "N", value_parser = parse_jobs)]
     jobs: Option<usize>,
 }
 
@@ -118,7 +118,8 @@ struct CalibrateArgs {
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
 
-    /// The chessboard photos (PNG or JPEG, all the same size).
+    /// The chessboard photos (PNG or JPEG, all the size of the first within
+    /// 1 %; regular files of at most 16384 px a side and 50 megapixels).
     #[arg(required = true, value_name = "IMAGES")]
     images: Vec<PathBuf>,
 }
@@ -328,6 +329,22 @@ struct SweepArgs {
     sim: SimArgs,
 }
 
+/// `--jobs`: a thread count in `1..=MAX_JOBS` (a usage error otherwise).
+fn parse_jobs(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|e| format!("not a thread count: {e}"))?;
+    if (1..=experiment::MAX_JOBS).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!(
+            "must be in 1..={} (testbed::experiment::MAX_JOBS), got {n}",
+            experiment::MAX_JOBS
+        ))
+    }
+}
+
 fn perception(p: PerceptionArg, noise: Option<f64>) -> PerceptionConfig {
     let base = match p {
         PerceptionArg::Truth => PerceptionConfig::truth(),
@@ -406,9 +423,6 @@ fn main() -> ExitCode {
 
 fn real_main(cli: Cli) -> Result<(), TestbedError> {
     if let Some(n) = cli.jobs {
-        if n == 0 {
-            return Err(TestbedError::config("--jobs must be at least 1"));
-        }
         rayon::ThreadPoolBuilder::new()
             .num_threads(n)
             .build_global()
@@ -457,16 +471,23 @@ fn calibrate(a: &CalibrateArgs, json: bool) -> Result<(), TestbedError> {
         pattern,
         ..ChessboardConfig::default()
     };
+    board.validate()?;
     let mut views = Vec::new();
     let mut used = Vec::new();
     let mut skipped = Vec::new();
-    let mut size = None;
+    let mut first: Option<(String, (u32, u32))> = None;
     for path in &a.images {
-        let img = lanekit::warp::read_image(path, lanekit::ChannelOrder::Rgb)?;
-        // The image size only seeds the principal point (as in OpenCV), so
-        // photos a pixel larger or smaller (the Udacity set has 1281x721
-        // ones) are used as they are; the first photo's size is reported.
-        size.get_or_insert(img.dimensions());
+        let img = lanekit::io::read_image(path, lanekit::ChannelOrder::Rgb)?;
+        // Photos within 1 % of the first one's size are used as they are
+        // (the first one's size is the camera's), others are an error: the
+        // same rule as Python's lane.calibrate.
+        let label = path.display().to_string();
+        match &first {
+            None => first = Some((label, img.dimensions())),
+            Some((l0, s0)) => {
+                lanekit::calib::check_photo_size(l0, *s0, &label, img.dimensions())?;
+            }
+        }
         let gray = lanekit::color::to_gray(&img, lanekit::ChannelOrder::Rgb);
         match find_chessboard_corners(&gray, &board)? {
             Some(c) => {
@@ -476,7 +497,7 @@ fn calibrate(a: &CalibrateArgs, json: bool) -> Result<(), TestbedError> {
             None => skipped.push(path.display().to_string()),
         }
     }
-    let size = size.unwrap_or((0, 0));
+    let size = first.map_or((0, 0), |f| f.1);
     let mut cfg = CalibrationConfig::default();
     cfg.flags.fix_k3 = a.fix_k3;
     cfg.flags.fix_tangential = a.fix_tangential;
@@ -577,6 +598,7 @@ fn tune(a: &TuneArgs, json: bool) -> Result<(), TestbedError> {
         .iter()
         .map(|s| Scenario::resolve(s, a.sim.scale.into()))
         .collect::<Result<Vec<_>, _>>()?;
+    experiment::check_controllers(&a.controllers)?;
     let cfg = sim_config(&a.sim, PerceptionConfig::truth(), None)?;
     let mut results = Vec::new();
     let mut text = String::from(
@@ -749,10 +771,10 @@ fn write_run_outputs(
     summary: &testbed::metrics::Summary,
     single: bool,
 ) -> Result<(), TestbedError> {
-    let mut prefix = format!("{}_{}", summary.scenario, summary.perception);
+    let mut prefix = report::output_prefix(&summary.scenario, &summary.perception);
     if single {
         if let Some(r) = runs.first() {
-            prefix = format!("{prefix}_{}", r.controller);
+            prefix = format!("{prefix}_{}", report::file_component(&r.controller));
         }
     }
     report::write_json(&dir.join(format!("{prefix}_summary.json")), summary)?;
