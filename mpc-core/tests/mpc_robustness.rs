@@ -195,6 +195,15 @@ fn solver_budget_gives_clamped_fallback() {
             MpcConfig {
                 max_iter: 1,
                 steer_rate_max: 0.5,
+                fast_path: false,
+                ..MpcConfig::default()
+            },
+            SolveStatus::FallbackBudget,
+        ),
+        (
+            MpcConfig {
+                time_budget_s: 1e-12,
+                steer_rate_max: 0.5,
                 ..MpcConfig::default()
             },
             SolveStatus::FallbackBudget,
@@ -343,8 +352,11 @@ fn soft_lane_bounds_bring_car_back_where_hard_bounds_are_infeasible() {
         assert!(pe[0] > margin, "first predicted e_y {} inside", pe[0]);
         let cwo = without.step(&s, &path, 0.02).unwrap();
         let pe_wo = without.diagnostics().predicted_e_y.clone();
-        // More aggressive correction with lane bounds, prediction back inside.
-        assert!(cw.steer < cwo.steer);
+        // More aggressive correction with lane bounds, prediction back
+        // inside. The first move may sit at the rate bound in both (then
+        // they are equal up to round-off): compare the next planned one too.
+        assert!(cw.steer <= cwo.steer + 1e-12);
+        assert!(with.plan()[1] < without.plan()[1]);
         let k_in_with = pe.iter().position(|e| e.abs() <= margin + 1e-3);
         let k_in_wo = pe_wo.iter().position(|e| e.abs() <= margin + 1e-3);
         assert!(k_in_with.is_some(), "{pe:?}");

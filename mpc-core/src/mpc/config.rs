@@ -166,11 +166,14 @@ pub struct MpcConfig {
     pub delay_steps: usize,
     /// Additional input delay in seconds, rounded to control periods at run time.
     pub delay_s: f64,
-    /// Interior-point time budget per solve, seconds (`f64::INFINITY` = none).
+    /// Time budget per QP solve (active set and, if needed, the
+    /// interior-point fallback together), seconds (`f64::INFINITY` = none).
     pub time_budget_s: f64,
     /// Interior-point iteration limit (≥ 1).
     pub max_iter: u32,
-    /// Use the exact unconstrained fast path (condensed formulation only).
+    /// Solve the condensed QP with the warm-started dense active-set solver
+    /// first (exact; `clarabel` only as its fallback). `false`: `clarabel`
+    /// on every step. Condensed formulation only.
     pub fast_path: bool,
     /// Vehicle parameters (wheelbase, stiffness, understeer gradient).
     pub params: VehicleParams,

@@ -1,8 +1,10 @@
 //! Reusable quadratic-programming layer: a persistent `clarabel` solver with a
-//! fixed sparsity pattern ([`SparseQp`]) and a dense-condensed front end with
-//! an exact unconstrained fast path ([`DenseQp`]).
+//! fixed sparsity pattern ([`SparseQp`]), a dense dual active-set solver with
+//! warm start ([`DualActiveSet`], module [`active_set`]) and the dense front
+//! end that combines them ([`DenseQp`]: active set first, `clarabel` as the
+//! fallback).
 //!
-//! Both solve
+//! All solve
 //!
 //! ```text
 //! minimise ½ xᵀ P x + qᵀ x
@@ -14,17 +16,22 @@
 //! presolve off, explicit zeros kept in the patterns), so the per-solve path
 //! allocates nothing on our side.
 //!
-//! The `clarabel` solver itself is created on the first solve, with the first
-//! real problem data, so that its equilibration (row/column scaling, which is
-//! computed once at construction and re-applied to every update) is computed
-//! from representative numbers rather than from placeholder zeros.
+//! The `clarabel` solver itself is created on the first solve that needs it,
+//! with the real problem data, so that its equilibration (row/column scaling,
+//! which is computed once at construction and re-applied to every update) is
+//! computed from representative numbers rather than from placeholder zeros.
+
+pub mod active_set;
+
+pub use active_set::{ActiveSetSettings, ActiveSetStatus, DualActiveSet, Side};
 
 use crate::MpcError;
 use clarabel::algebra::{CscMatrix, TriangularMatrixChecks};
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
-use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+use nalgebra::{DMatrix, DVector};
+use std::time::{Duration, Instant};
 
 /// Settings of the QP layer.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -37,11 +44,15 @@ pub struct QpSettings {
     /// Absolute and relative duality-gap and feasibility tolerance handed to
     /// `clarabel` (`tol_gap_abs`, `tol_gap_rel`, `tol_feas`).
     pub tol: f64,
-    /// Try the unconstrained optimum first ([`DenseQp`] only).
+    /// Solve with the dense dual active-set method first ([`DenseQp`] only;
+    /// exact, warm started, and free of iterations when no constraint is
+    /// active); `clarabel` is then only the fallback. `false`: `clarabel`
+    /// on every solve.
     pub fast_path: bool,
-    /// Constraint violation accepted by the fast-path feasibility check
-    /// (absolute, in the units of each constraint row).
-    pub feas_tol: f64,
+    /// Settings of the dense active-set solver ([`DenseQp`] only); its
+    /// `primal_tol` is the constraint violation accepted, absolute, in the
+    /// units of each constraint row.
+    pub active_set: ActiveSetSettings,
     /// Let `clarabel` equilibrate (scale) the problem. The scaling is computed
     /// from the first problem and re-applied to later updates.
     pub equilibrate: bool,
@@ -54,7 +65,7 @@ impl Default for QpSettings {
             time_limit_s: f64::INFINITY,
             tol: 1e-8,
             fast_path: true,
-            feas_tol: 1e-9,
+            active_set: ActiveSetSettings::default(),
             equilibrate: true,
         }
     }
@@ -72,12 +83,7 @@ impl QpSettings {
                 self.tol
             )));
         }
-        if !(self.feas_tol.is_finite() && self.feas_tol >= 0.0) {
-            return Err(MpcError::InvalidConfig(format!(
-                "qp.feas_tol must be non-negative and finite, got {}",
-                self.feas_tol
-            )));
-        }
+        self.active_set.validate()?;
         if self.time_limit_s.is_nan() {
             return Err(MpcError::InvalidConfig("qp.time_limit_s is NaN".into()));
         }
@@ -108,10 +114,14 @@ impl QpSettings {
 /// Outcome of one QP solve.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum QpStatus {
-    /// The unconstrained optimum satisfied every constraint; no interior-point
-    /// iteration was run. It is the exact constrained optimum.
+    /// No constraint is active at the optimum: the unconstrained minimiser
+    /// satisfies every constraint ([`DenseQp`]: found by the active-set
+    /// solver, exact; rows on slack candidates alone, such as `σ ≥ 0`, may
+    /// be active, i.e. the slacks are at zero).
     Unconstrained,
-    /// `clarabel` converged to its tolerance.
+    /// Converged with active constraints: the active-set solver's KKT point
+    /// (exact up to round-off), or `clarabel` at its tolerance (see
+    /// [`QpResult::solver`]).
     Solved,
     /// `clarabel` stopped at reduced accuracy (`AlmostSolved`).
     SolvedInaccurate,
@@ -135,14 +145,26 @@ impl QpStatus {
     }
 }
 
+/// Which solver produced a [`QpResult`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QpSolver {
+    /// The dense dual active-set solver ([`DualActiveSet`]).
+    ActiveSet,
+    /// The interior-point solver `clarabel`.
+    Clarabel,
+}
+
 /// Result of [`DenseQp::solve`] / [`SparseQp::solve`]; `x` borrows the
 /// solver's preallocated solution buffer.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QpResult<'a> {
     /// What happened.
     pub status: QpStatus,
-    /// Interior-point iterations (0 on the fast path).
+    /// Iterations of the solver that produced the result (active-set
+    /// additions and removals, or interior-point iterations).
     pub iterations: u32,
+    /// The solver whose answer this is.
+    pub solver: QpSolver,
     /// The minimiser (when `status.is_usable()`), otherwise the solver's
     /// last iterate (may be meaningless; finite values are not guaranteed).
     pub x: &'a [f64],
@@ -291,54 +313,52 @@ impl SparseQp {
     /// Solve with the current numbers. Builds the `clarabel` solver on the
     /// first call; afterwards only pushes the numbers into it.
     pub fn solve(&mut self) -> QpResult<'_> {
+        self.solve_within(self.settings.time_limit)
+    }
+
+    fn failed(&self) -> QpResult<'_> {
+        QpResult {
+            status: QpStatus::Failed,
+            iterations: 0,
+            solver: QpSolver::Clarabel,
+            x: &self.x,
+        }
+    }
+
+    /// [`SparseQp::solve`] with the time limit `limit_s` (seconds, `> 0`;
+    /// infinite = none) for this solve instead of the configured one (e.g.
+    /// what is left of a budget another solver used first).
+    pub fn solve_within(&mut self, limit_s: f64) -> QpResult<'_> {
         let all_finite = self.p.nzval.iter().all(|v| v.is_finite())
             && self.a.nzval.iter().all(|v| v.is_finite())
             && self.q.iter().all(|v| v.is_finite())
             && self.b.iter().all(|v| v.is_finite());
-        if !all_finite {
-            return QpResult {
-                status: QpStatus::Failed,
-                iterations: 0,
-                x: &self.x,
-            };
+        if !all_finite || limit_s.is_nan() || limit_s <= 0.0 {
+            return self.failed();
         }
         if self.solver.is_none() {
-            match DefaultSolver::new(
-                &self.p,
-                &self.q,
-                &self.a,
-                &self.b,
-                &self.cones,
-                self.settings.clone(),
-            ) {
+            let mut settings = self.settings.clone();
+            settings.time_limit = limit_s;
+            match DefaultSolver::new(&self.p, &self.q, &self.a, &self.b, &self.cones, settings) {
                 Ok(s) => self.solver = Some(s),
-                Err(_) => {
-                    return QpResult {
-                        status: QpStatus::Failed,
-                        iterations: 0,
-                        x: &self.x,
-                    }
-                }
+                Err(_) => return self.failed(),
             }
         } else if let Some(s) = self.solver.as_mut() {
-            let ok = s.update_P(&self.p.nzval).is_ok()
+            let mut ok = s.update_P(&self.p.nzval).is_ok()
                 && s.update_A(&self.a.nzval).is_ok()
                 && s.update_q(&self.q).is_ok()
                 && s.update_b(&self.b).is_ok();
+            if ok && s.settings().time_limit != limit_s {
+                let mut settings = s.settings().clone();
+                settings.time_limit = limit_s;
+                ok = s.update_settings(settings).is_ok();
+            }
             if !ok {
-                return QpResult {
-                    status: QpStatus::Failed,
-                    iterations: 0,
-                    x: &self.x,
-                };
+                return self.failed();
             }
         }
         let Some(s) = self.solver.as_mut() else {
-            return QpResult {
-                status: QpStatus::Failed,
-                iterations: 0,
-                x: &self.x,
-            };
+            return self.failed();
         };
         s.solve();
         let mut status = map_status(s.solution.status);
@@ -352,6 +372,7 @@ impl SparseQp {
         QpResult {
             status,
             iterations,
+            solver: QpSolver::Clarabel,
             x: &self.x,
         }
     }
@@ -375,27 +396,28 @@ fn csc_from_mask(m: usize, n: usize, mask: impl Fn(usize, usize) -> bool) -> Csc
     CscMatrix::new(m, n, colptr, rowval, vec![0.0; nnz])
 }
 
-/// A dense QP with two-sided bounds and an exact unconstrained fast path:
+/// A dense QP with two-sided bounds, solved by the warm-started dual
+/// active-set method with `clarabel` as the fallback:
 ///
 /// ```text
 /// minimise ½ xᵀ P x + qᵀ x   s.t.   l ≤ A x ≤ u
 /// ```
 ///
-/// `P` is dense `n × n` (symmetric; both triangles must be filled; the
-/// slack candidates may only have diagonal entries and must not couple to
-/// other variables), `A` is
+/// `P` is dense `n × n` (symmetric, positive definite for the active-set
+/// path; both triangles must be filled; the last `n_slack` variables may only
+/// have diagonal entries, which the `clarabel` pattern relies on), `A` is
 /// dense `m × n` with a structural pattern fixed at construction (entries
-/// outside the pattern must stay zero). A bound that is infinite at construction
-/// is absent for good (no huge numbers are handed to the solver); a bound that
-/// is finite at construction must stay finite.
+/// outside the pattern must stay zero). A bound that is infinite at
+/// construction is absent for good (no huge numbers are handed to the
+/// solvers); a bound that is finite at construction must stay finite.
 ///
-/// The last `n_slack` variables are *slack candidates*: the fast path fixes
-/// them at zero, minimises over the others with a dense Cholesky solve (the
-/// factor is cached while `P` does not change) and accepts the point when it
-/// satisfies every row of `l ≤ A x ≤ u` and the cost gradient with respect to
-/// each slack is non-negative. Those are exactly the KKT conditions when the
-/// slacks carry a `≥ 0` bound row, so the accepted point is the constrained
-/// optimum. Otherwise the problem goes to the persistent `clarabel` solver.
+/// [`DenseQp::solve`] runs [`DualActiveSet`] (warm started from the previous
+/// solve's active set; `P`'s factor is reused while `P` is bit-for-bit
+/// unchanged) within the time budget [`QpSettings::time_limit_s`]. Only if it
+/// stops without an optimum for another reason than the budget (not positive
+/// definite, cycling, iteration limit, numerical trouble, infeasible) is the
+/// problem handed to the persistent `clarabel` solver, with what is left of
+/// the budget.
 pub struct DenseQp {
     n: usize,
     n_free: usize,
@@ -408,18 +430,17 @@ pub struct DenseQp {
     has_l: Vec<bool>,
     has_u: Vec<bool>,
     settings: QpSettings,
-    chol: Option<Cholesky<f64, Dyn>>,
-    chol_src: DMatrix<f64>,
-    chol_valid: bool,
-    xf: DVector<f64>,
+    active: DualActiveSet,
+    last_active_set: Option<ActiveSetStatus>,
+    /// Rows whose pattern touches only slack candidates (their activity at
+    /// the optimum does not make a solve "constrained").
+    slack_row: Vec<bool>,
     x: Vec<f64>,
     // clarabel mapping
     core: SparseQp,
     p_map: Vec<usize>,
     a_map: Vec<(usize, f64)>,
     b_map: Vec<(usize, bool)>,
-    /// Cholesky factorisations done (diagnostic).
-    factorizations: u64,
 }
 
 impl std::fmt::Debug for DenseQp {
@@ -428,6 +449,7 @@ impl std::fmt::Debug for DenseQp {
             .field("n", &self.n)
             .field("n_free", &self.n_free)
             .field("m", &self.m)
+            .field("active_set", &self.active.active_len())
             .field("core", &self.core)
             .finish()
     }
@@ -436,10 +458,11 @@ impl std::fmt::Debug for DenseQp {
 impl DenseQp {
     /// Create the problem.
     ///
-    /// `n` variables, the last `n_slack` of them slack candidates (see the
-    /// type docs); `a_pattern` is the structural pattern of `A` (`m × n`,
-    /// `None` = fully dense); `lower` / `upper` (length `m`) say by their
-    /// finiteness which bounds exist (the values are the initial bounds).
+    /// `n` variables, the last `n_slack` of them slack candidates (diagonal
+    /// entries of `P` only); `a_pattern` is the structural pattern of `A`
+    /// (`m × n`, `None` = fully dense); `lower` / `upper` (length `m`) say by
+    /// their finiteness which bounds exist (the values are the initial
+    /// bounds).
     pub fn new(
         n: usize,
         n_slack: usize,
@@ -505,8 +528,8 @@ impl DenseQp {
         // diagonal for the slack candidates (their cross terms are
         // structurally zero; entries there are ignored by clarabel and must
         // be zero).
-        let n_free_pat = n - n_slack;
-        let pc = csc_from_mask(n, n, |i, j| i <= j && (j < n_free_pat || i == j));
+        let n_free = n - n_slack;
+        let pc = csc_from_mask(n, n, |i, j| i <= j && (j < n_free || i == j));
         let mut p_map = Vec::with_capacity(pc.nzval.len());
         for j in 0..n {
             for k in pc.colptr[j]..pc.colptr[j + 1] {
@@ -514,7 +537,10 @@ impl DenseQp {
             }
         }
         let core = SparseQp::new(pc, ac, 0, settings)?;
-        let n_free = n - n_slack;
+        let active = DualActiveSet::new(n, m, a_pattern, &has_l, &has_u, settings.active_set)?;
+        let slack_row = (0..m)
+            .map(|i| n_slack > 0 && (0..n).all(|j| j >= n_free || !in_pat(i, j)))
+            .collect();
         Ok(Self {
             n,
             n_free,
@@ -527,16 +553,14 @@ impl DenseQp {
             has_l,
             has_u,
             settings: *settings,
-            chol: None,
-            chol_src: DMatrix::from_element(n_free, n_free, f64::NAN),
-            chol_valid: false,
-            xf: DVector::zeros(n_free),
+            active,
+            last_active_set: None,
+            slack_row,
             x: vec![0.0; n],
             core,
             p_map,
             a_map,
             b_map,
-            factorizations: 0,
         })
     }
 
@@ -550,10 +574,26 @@ impl DenseQp {
         self.m
     }
 
-    /// Number of Cholesky factorisations done so far (the factor is reused
-    /// while the free block of `P` does not change).
+    /// Number of Cholesky factorisations of `P` done by the active-set solver
+    /// so far (the factor is reused while `P` does not change).
     pub fn factorizations(&self) -> u64 {
-        self.factorizations
+        self.active.factorizations()
+    }
+
+    /// The active-set solver (its working set, multipliers, counters).
+    pub fn active_set(&self) -> &DualActiveSet {
+        &self.active
+    }
+
+    /// How the active-set solver ended in the last [`DenseQp::solve`]
+    /// (`None` when it was not run).
+    pub fn last_active_set_status(&self) -> Option<ActiveSetStatus> {
+        self.last_active_set
+    }
+
+    /// Forget the active-set warm start.
+    pub fn reset_warm_start(&mut self) {
+        self.active.reset();
     }
 
     /// The Hessian, to be overwritten in place (fill both triangles).
@@ -642,10 +682,22 @@ impl DenseQp {
         Ok(())
     }
 
-    /// Solve with the current numbers: fast path first (when enabled), then
-    /// `clarabel`. Allocates nothing (except inside `clarabel`'s own solve and
-    /// on the first call, which builds the interior-point solver).
+    fn failed(&self, solver: QpSolver) -> QpResult<'_> {
+        QpResult {
+            status: QpStatus::Failed,
+            iterations: 0,
+            solver,
+            x: &self.x,
+        }
+    }
+
+    /// Solve with the current numbers: the active-set solver first (when
+    /// [`QpSettings::fast_path`] is on), `clarabel` if it fails. Allocates
+    /// nothing on the active-set path (`clarabel` allocates inside its own
+    /// solve and on the first call, which builds the interior-point solver).
     pub fn solve(&mut self) -> QpResult<'_> {
+        let t0 = Instant::now();
+        self.last_active_set = None;
         // Present bounds must be finite (a NaN/inf there is a caller bug).
         let bounds_ok = (0..self.m).all(|i| {
             (!self.has_l[i] || self.l[i].is_finite()) && (!self.has_u[i] || self.u[i].is_finite())
@@ -659,24 +711,77 @@ impl DenseQp {
             && self.q.iter().all(|v| v.is_finite())
             && self.a.iter().all(|v| v.is_finite());
         if !data_ok {
+            return self.failed(QpSolver::ActiveSet);
+        }
+        let budget = self.settings.time_limit_s;
+        let budget = if budget > 0.0 { budget } else { f64::INFINITY };
+        if self.settings.fast_path {
+            let deadline = if budget.is_finite() {
+                t0.checked_add(Duration::from_secs_f64(budget))
+            } else {
+                None
+            };
+            let st = self.active.solve(
+                &self.p,
+                self.q.as_slice(),
+                &self.a,
+                self.l.as_slice(),
+                self.u.as_slice(),
+                deadline,
+            );
+            let Ok(st) = st else {
+                return self.failed(QpSolver::ActiveSet);
+            };
+            self.last_active_set = Some(st);
+            let iterations = self.active.iterations();
+            match st {
+                ActiveSetStatus::Optimal => {
+                    self.x.copy_from_slice(self.active.solution());
+                    let only_slacks = self.active.active_set().all(|(i, _)| self.slack_row[i]);
+                    let status = if only_slacks {
+                        QpStatus::Unconstrained
+                    } else {
+                        QpStatus::Solved
+                    };
+                    return QpResult {
+                        status,
+                        iterations,
+                        solver: QpSolver::ActiveSet,
+                        x: &self.x,
+                    };
+                }
+                ActiveSetStatus::MaxTime => {
+                    self.x.copy_from_slice(self.active.solution());
+                    return QpResult {
+                        status: QpStatus::MaxTime,
+                        iterations,
+                        solver: QpSolver::ActiveSet,
+                        x: &self.x,
+                    };
+                }
+                _ => {}
+            }
+        }
+        let left = budget - t0.elapsed().as_secs_f64();
+        if left <= 0.0 {
             return QpResult {
-                status: QpStatus::Failed,
+                status: QpStatus::MaxTime,
                 iterations: 0,
+                solver: QpSolver::Clarabel,
                 x: &self.x,
             };
         }
-        if self.settings.fast_path && self.try_fast_path() {
-            return QpResult {
-                status: QpStatus::Unconstrained,
-                iterations: 0,
-                x: &self.x,
-            };
-        }
-        self.solve_clarabel()
+        self.clarabel_within(left)
     }
 
-    /// Solve with `clarabel` only (no fast path), e.g. to compare both paths.
+    /// Solve with `clarabel` only (no active set), e.g. to compare both
+    /// solvers; its time limit is [`QpSettings::time_limit_s`].
     pub fn solve_clarabel(&mut self) -> QpResult<'_> {
+        let budget = self.settings.time_limit_s;
+        self.clarabel_within(if budget > 0.0 { budget } else { f64::INFINITY })
+    }
+
+    fn clarabel_within(&mut self, limit_s: f64) -> QpResult<'_> {
         {
             let pv = self.core.p_values_mut();
             for (dst, &src) in pv.iter_mut().zip(self.p_map.iter()) {
@@ -696,82 +801,14 @@ impl DenseQp {
                 *dst = if upper { self.u[row] } else { -self.l[row] };
             }
         }
-        let r = self.core.solve();
+        let r = self.core.solve_within(limit_s);
         let (status, iterations) = (r.status, r.iterations);
         self.x.copy_from_slice(r.x);
         QpResult {
             status,
             iterations,
+            solver: QpSolver::Clarabel,
             x: &self.x,
         }
-    }
-
-    fn try_fast_path(&mut self) -> bool {
-        let nf = self.n_free;
-        if nf == 0 {
-            return false;
-        }
-        // Refactor only when the free block of P changed.
-        let changed = !self.chol_valid
-            || (0..nf).any(|j| (0..nf).any(|i| self.chol_src[(i, j)] != self.p[(i, j)]));
-        if changed {
-            self.chol_valid = false;
-            let mut buf = match self.chol.take() {
-                Some(c) => c.unpack_dirty(),
-                None => DMatrix::zeros(nf, nf),
-            };
-            for j in 0..nf {
-                for i in 0..nf {
-                    let v = self.p[(i, j)];
-                    buf[(i, j)] = v;
-                    self.chol_src[(i, j)] = v;
-                }
-            }
-            self.factorizations += 1;
-            match Cholesky::new(buf) {
-                Some(c) => {
-                    self.chol = Some(c);
-                    self.chol_valid = true;
-                }
-                None => return false,
-            }
-        }
-        let Some(chol) = self.chol.as_ref() else {
-            return false;
-        };
-        for i in 0..nf {
-            self.xf[i] = -self.q[i];
-        }
-        chol.solve_mut(&mut self.xf);
-        for i in 0..nf {
-            self.x[i] = self.xf[i];
-        }
-        for v in self.x[nf..].iter_mut() {
-            *v = 0.0;
-        }
-        if !self.x.iter().all(|v| v.is_finite()) {
-            return false;
-        }
-        let tol = self.settings.feas_tol;
-        for i in 0..self.m {
-            let mut ax = 0.0;
-            for j in 0..nf {
-                ax += self.a[(i, j)] * self.x[j];
-            }
-            if (self.has_u[i] && ax > self.u[i] + tol) || (self.has_l[i] && ax < self.l[i] - tol) {
-                return false;
-            }
-        }
-        // Dual feasibility for the slacks held at their zero bound.
-        for s in nf..self.n {
-            let mut g = self.q[s];
-            for j in 0..nf {
-                g += self.p[(s, j)] * self.x[j];
-            }
-            if g < -tol {
-                return false;
-            }
-        }
-        true
     }
 }
