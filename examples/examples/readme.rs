@@ -38,7 +38,10 @@ fn main() -> Result<(), Box<dyn Error>> {
 
     // --- mpc-core ---
     let mut mpc = LateralMpc::new(MpcConfig {
-        model: PredictionModel::Dynamic, // or Kinematic { steer_time_constant }
+        // or Kinematic { .. }, or Auto { .., slip_ratio } (model by regime)
+        model: PredictionModel::Dynamic {
+            steer_time_constant: 0.08, // steering servo lag, s
+        },
         discretization: Discretization::Distance {
             ds: 0.15,
             v_min: 0.5,

@@ -111,7 +111,9 @@ fn configs() -> Vec<(&'static str, MpcConfig)> {
         (
             "dynamic/distance/condensed",
             MpcConfig {
-                model: PredictionModel::Dynamic,
+                model: PredictionModel::Dynamic {
+                    steer_time_constant: 0.1,
+                },
                 ..base.clone()
             },
         ),
@@ -236,7 +238,9 @@ fn short_horizon_is_stable_with_terminal_cost() {
         PredictionModel::Kinematic {
             steer_time_constant: 0.1,
         },
-        PredictionModel::Dynamic,
+        PredictionModel::Dynamic {
+            steer_time_constant: 0.1,
+        },
     ] {
         let cfg = MpcConfig {
             horizon: 3,

@@ -24,7 +24,8 @@ struct Owned<const NX: usize> {
     x0: SVector<f64, NX>,
     q_diag: SVector<f64, NX>,
     p_f: SMatrix<f64, NX, NX>,
-    x_ref_n: SVector<f64, NX>,
+    p_xu: SVector<f64, NX>,
+    p_uu: f64,
     r_ff: f64,
     r_dd: f64,
     u_prev: f64,
@@ -41,7 +42,8 @@ impl<const NX: usize> Owned<NX> {
             x0: self.x0,
             q_diag: self.q_diag,
             p_f: self.p_f,
-            x_ref_n: self.x_ref_n,
+            p_xu: self.p_xu,
+            p_uu: self.p_uu,
             r_ff: self.r_ff,
             r_dd: self.r_dd,
             u_prev: self.u_prev,
@@ -55,7 +57,9 @@ impl<const NX: usize> Owned<NX> {
 }
 
 fn from_json<const NX: usize>(c: &Value) -> Owned<NX> {
-    let stages = c["stages"]
+    // The fixture's references are zero except at the end (`x_ref_n`), its
+    // terminal weight has no cross terms.
+    let mut stages: Vec<Stage<NX>> = c["stages"]
         .as_array()
         .unwrap()
         .iter()
@@ -64,9 +68,13 @@ fn from_json<const NX: usize>(c: &Value) -> Owned<NX> {
             b: SVector::from_column_slice(&vecf(&s["b"])),
             w: SVector::from_column_slice(&vecf(&s["w"])),
             delta_ref: s["delta_ref"].as_f64().unwrap(),
+            x_ref: SVector::zeros(),
             dt: s["dt"].as_f64().unwrap(),
         })
         .collect();
+    if let Some(last) = stages.last_mut() {
+        last.x_ref = SVector::from_column_slice(&vecf(&c["x_ref_n"]));
+    }
     let lane = if c["lane"].is_null() {
         None
     } else {
@@ -81,7 +89,8 @@ fn from_json<const NX: usize>(c: &Value) -> Owned<NX> {
         x0: SVector::from_column_slice(&vecf(&c["x0"])),
         q_diag: SVector::from_column_slice(&vecf(&c["q_diag"])),
         p_f: SMatrix::from_row_slice(&vecf(&c["p_f"])),
-        x_ref_n: SVector::from_column_slice(&vecf(&c["x_ref_n"])),
+        p_xu: SVector::zeros(),
+        p_uu: 0.0,
         r_ff: c["r_ff"].as_f64().unwrap(),
         r_dd: c["r_dd"].as_f64().unwrap(),
         u_prev: c["u_prev"].as_f64().unwrap(),
@@ -201,10 +210,15 @@ impl Lcg {
     }
 }
 
+/// A random horizon problem on the kinematic model: stages at varying
+/// curvature and duration with their equilibria as references and the
+/// exact augmented terminal cost (cross terms included).
 fn random_problem(rng: &mut Lcg, n: usize, active: bool) -> Owned<3> {
+    use mpc_core::mpc::terminal::terminal;
     use mpc_core::mpc::KinematicErrorModel;
     let m = KinematicErrorModel {
         wheelbase: 0.33,
+        l_r: 0.17,
         tau: 0.1,
     };
     let v = rng.range(1.0, 6.0);
@@ -213,31 +227,28 @@ fn random_problem(rng: &mut Lcg, n: usize, active: bool) -> Owned<3> {
     for k in 0..n {
         let kappa = k0 + 0.02 * k as f64;
         let dt = rng.range(0.02, 0.08);
-        let (a, bw, dr) = m.continuous(v, kappa);
-        let (ad, bd) = vehicle_models::discretize::zoh::<3, 2, 5>(&a, &bw, dt).unwrap();
-        stages.push(Stage {
-            a: ad,
-            b: bd.column(0).into_owned(),
-            w: bd.column(1).into_owned(),
-            delta_ref: dr,
-            dt,
-        });
+        stages.push(m.stage(v, kappa, dt).unwrap());
     }
     let scale = if active { 0.5 } else { 0.01 };
-    let dr_last = stages[n - 1].delta_ref;
     let u_prev = stages[0].delta_ref;
+    let q_diag = SVector::from([rng.range(0.5, 2.0), rng.range(0.1, 1.0), 0.0]);
+    let (r_ff, r_dd) = (rng.range(0.05, 0.5), rng.range(0.1, 2.0));
+    let last = stages[n - 1];
+    let t = terminal::<3, 4>(&last.a, &last.b, &q_diag, r_ff, r_dd).unwrap();
+    assert!(t.p_xu.norm() > 0.0 && t.p_uu > 0.0);
     Owned {
         x0: SVector::from([
             rng.range(-1.0, 1.0) * scale,
-            rng.range(-1.0, 1.0) * scale,
+            stages[0].x_ref[1] + rng.range(-1.0, 1.0) * scale,
             u_prev,
         ]),
         stages,
-        q_diag: SVector::from([rng.range(0.5, 2.0), rng.range(0.1, 1.0), 0.0]),
-        p_f: SMatrix::from_diagonal(&SVector::from([5.0, 2.0, 0.1])),
-        x_ref_n: SVector::from([0.0, 0.0, dr_last]),
-        r_ff: rng.range(0.05, 0.5),
-        r_dd: rng.range(0.1, 2.0),
+        q_diag,
+        p_f: t.p_xx,
+        p_xu: t.p_xu,
+        p_uu: t.p_uu,
+        r_ff,
+        r_dd,
         u_prev,
         steer_max: if active { 0.55 } else { 2.0 },
         rate_first: if active { 0.05 } else { 10.0 },

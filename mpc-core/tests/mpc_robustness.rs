@@ -162,7 +162,9 @@ fn path_shorter_than_horizon_extends_last_curvature() {
     let path = Path::from_waypoints(&pts, false).unwrap();
     assert!(path.length() < 1.5);
     for model in [
-        PredictionModel::Dynamic,
+        PredictionModel::Dynamic {
+            steer_time_constant: 0.1,
+        },
         PredictionModel::Kinematic {
             steer_time_constant: 0.1,
         },

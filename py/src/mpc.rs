@@ -338,7 +338,9 @@ impl PyMpcConfig {
             "kinematic" => PredictionModel::Kinematic {
                 steer_time_constant: self.steer_time_constant,
             },
-            "dynamic" => PredictionModel::Dynamic,
+            "dynamic" => PredictionModel::Dynamic {
+                steer_time_constant: self.steer_time_constant,
+            },
             other => {
                 return Err(MpcError::InvalidConfig(format!(
                     "model must be 'kinematic' or 'dynamic', got {other:?}"
@@ -413,12 +415,14 @@ impl PyMpcConfig {
             lane_bounds,
             delay_steps: self.delay_steps,
             delay_s: self.delay_s,
+            observer: Some(mpc_core::mpc::ObserverConfig::default()),
             time_budget_s: self.time_budget_s,
             max_iter: self.max_iter,
             fast_path: self.fast_path,
             params,
             speed,
             v_ref: self.v_ref,
+            speed_prediction: mpc_core::mpc::SpeedPrediction::Tracker,
             v_min_model: self.v_min_model,
         };
         cfg.validate()?;

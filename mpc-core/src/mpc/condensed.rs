@@ -190,6 +190,19 @@ impl<const NX: usize> Condensed<NX> {
             self.g[i] -= d.r_ff * st[i].delta_ref;
         }
         self.g[0] -= d.r_dd * d.u_prev;
+        // Terminal cross terms 2 e_Nᵀ p_xu (δ_{N−1} − δ̄) + p_uu (δ_{N−1} − δ̄)².
+        let (last, u_bar) = (n - 1, st[n - 1].delta_ref);
+        for j in 0..n {
+            let c = self.gamma[last * n + j].dot(&d.p_xu);
+            let add = if j == last { 2.0 * c } else { c };
+            self.h[(j, last)] += add;
+            if j != last {
+                self.h[(last, j)] += add;
+            }
+            self.g[j] -= u_bar * c;
+        }
+        self.h[(last, last)] += d.p_uu;
+        self.g[last] += (self.xfree[last] - d.x_ref(last)).dot(&d.p_xu) - d.p_uu * u_bar;
 
         // Blocked Hessian / gradient.
         let nb = self.nb;

@@ -8,31 +8,116 @@ use vehicle_models::VehicleParams;
 /// commands holds; `delay_steps` and `delay_s / dt` are clamped to it.
 pub const MAX_DELAY_STEPS: usize = 64;
 
-/// Prediction model of the lateral dynamics, linearised about the reference.
+/// Prediction model of the lateral dynamics, linearised about the
+/// equilibrium on the path's curvature (module `model`). Both models refer
+/// the state to the centre of gravity and include the steering servo as a
+/// first-order lag `δ̇ = (δ_cmd − δ)/τ`; the servo's pure delay is
+/// [`MpcConfig::delay_s`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PredictionModel {
-    /// Kinematic path-error model (Autoware's default): state
-    /// `[e_y (m), e_ψ (rad), δ (rad)]`, input the steering command (rad),
-    /// first-order steering lag `δ̇ = (δ_cmd − δ)/τ`; linearised about
-    /// `e_ψ = 0`, `δ_ref = atan(L κ)`.
+    /// Kinematic bicycle at the CoG: state `[e_y (m), e_ψ (rad), δ (rad)]`,
+    /// no tyre slip (the body slip is the kinematic `β = atan(l_r tan δ / L)`).
     Kinematic {
         /// Steering lag time constant τ, seconds (> 0).
         steer_time_constant: f64,
     },
     /// Dynamic lateral-error model (Rajamani, per-axle cornering
-    /// stiffness, `vehicle_models::models::LateralErrorModel`): state
-    /// `[e_y (m), ė_y (m/s), e_ψ (rad), ė_ψ (rad/s)]`, input the steering
-    /// angle (rad); feedforward `δ_ref = L κ + K_v v² κ`.
-    Dynamic,
+    /// stiffness, `vehicle_models::models::LateralErrorModel`) plus the
+    /// steering lag: state `[e_y (m), ė_y (m/s), e_ψ (rad), ė_ψ (rad/s), δ (rad)]`.
+    Dynamic {
+        /// Steering lag time constant τ, seconds (> 0).
+        steer_time_constant: f64,
+    },
+    /// Model by regime: the dynamic model where tyre slip matters, the
+    /// kinematic one where it does not. Tyre slip matters when the rear
+    /// slip angle it takes to corner, `α_r = l_f m v² κ / (C_r L)`, is a
+    /// sizeable part of the kinematic body slip `l_r κ`, i.e. when
+    /// `ρ(v) = l_f m v² / (C_r L l_r) ≥ slip_ratio` (ρ is the relative error
+    /// of the kinematic model's steady-state heading on any bend, and
+    /// grows like `v²`). The switch speed is
+    /// `v_s = sqrt(slip_ratio C_r L l_r / (l_f m))`
+    /// ([`MpcConfig::switch_speed`]); the model changes when the measured
+    /// speed crosses `v_s · 1.1` upwards or `v_s / 1.1` downwards. Both
+    /// engines keep their disturbance observers and command histories
+    /// current, so a switch is bumpless up to the models' difference.
+    Auto {
+        /// Steering lag time constant τ, seconds (> 0).
+        steer_time_constant: f64,
+        /// Threshold of `ρ(v)` above which the dynamic model is used (> 0).
+        slip_ratio: f64,
+    },
 }
 
 impl PredictionModel {
-    /// Number of states of the model (3 kinematic, 4 dynamic).
+    /// Number of states of the model (3 kinematic, 5 dynamic; `Auto`: the
+    /// dynamic model's 5, the larger one).
     pub fn nx(&self) -> usize {
         match self {
             PredictionModel::Kinematic { .. } => 3,
-            PredictionModel::Dynamic => 4,
+            PredictionModel::Dynamic { .. } | PredictionModel::Auto { .. } => 5,
         }
+    }
+
+    /// The steering lag time constant τ, seconds.
+    pub fn steer_time_constant(&self) -> f64 {
+        match *self {
+            PredictionModel::Kinematic {
+                steer_time_constant,
+            }
+            | PredictionModel::Dynamic {
+                steer_time_constant,
+            }
+            | PredictionModel::Auto {
+                steer_time_constant,
+                ..
+            } => steer_time_constant,
+        }
+    }
+}
+
+/// Which speed the prediction assumes along the horizon.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SpeedPrediction {
+    /// The car follows this controller's own speed command
+    /// ([`crate::speed::SpeedTracker`]: towards `v_ref`, slowed by the
+    /// curvature speed limit, within its acceleration limits).
+    #[default]
+    Tracker,
+    /// The speed is set by someone else (a driver, a speed planner, the
+    /// testbed's scenario profile): hold the measured speed over the horizon.
+    Measured,
+}
+
+/// Offset-free MPC: a disturbance observer.
+///
+/// Two constant disturbances `d` enter the prediction model (kinematic: a
+/// lateral-velocity bias on `ė_y`, m/s, and a yaw-rate bias on `ė_ψ`,
+/// rad/s; dynamic: a lateral-acceleration bias on `ë_y`, m/s², and a
+/// yaw-acceleration bias on `ë_ψ`, rad/s²). Each step the observer
+/// compares the measured state with the state the model predicted one
+/// control period earlier from the previous measurement and the inputs
+/// actually applied in between (delay included), and moves the estimate
+/// towards the least-squares disturbance that explains the innovation:
+///
+/// ```text
+/// d̂ ← d̂ + γ (B_dᵀ B_d)⁻¹ B_dᵀ (x_meas − x̂ − B_d d̂),   γ = 1 − exp(−dt / time_constant)
+/// ```
+///
+/// (`B_d` the disturbance's effect over the period). The horizon is then
+/// predicted with `d̂` and the reference is the equilibrium of the
+/// disturbed model with `e_y = 0`, so an unknown but steady plant error —
+/// tyre slip the model lacks, understeer, a steering offset, a wrong
+/// stiffness — leaves no steady lateral offset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ObserverConfig {
+    /// Time constant of the estimate, seconds (> 0): larger is smoother and slower.
+    pub time_constant: f64,
+}
+
+impl Default for ObserverConfig {
+    /// 0.5 s.
+    fn default() -> Self {
+        Self { time_constant: 0.5 }
     }
 }
 
@@ -88,8 +173,9 @@ pub enum Formulation {
 ///   + r_delta_ff (δ − δ_ref)² + r_ddelta (δ_k − δ_{k−1})²
 /// ```
 ///
-/// (rate weights only exist in the dynamic model); the terminal cost is the
-/// discrete Riccati cost-to-go of the last stage.
+/// with the errors taken from the equilibrium of each stage (rate weights
+/// only exist in the dynamic model); the terminal cost is the exact
+/// cost-to-go of this stage cost at the last stage (module `terminal`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MpcWeights {
     /// Lateral error weight, 1/m².
@@ -164,8 +250,14 @@ pub struct MpcConfig {
     pub lane_bounds: Option<LaneBounds>,
     /// Input delay in control periods (commands in flight), ≤ [`MAX_DELAY_STEPS`].
     pub delay_steps: usize,
-    /// Additional input delay in seconds, rounded to control periods at run time.
+    /// Additional input delay in seconds (e.g. the steering servo's dead
+    /// time). The total delay `delay_steps · dt + delay_s` is compensated
+    /// exactly, fractions of a period included: the measured state is
+    /// propagated through the commands in flight, each over the time it
+    /// acts (at most [`MAX_DELAY_STEPS`] periods).
     pub delay_s: f64,
+    /// Offset-free disturbance observer (`None`: off).
+    pub observer: Option<ObserverConfig>,
     /// Interior-point time budget per solve, seconds (`f64::INFINITY` = none).
     pub time_budget_s: f64,
     /// Interior-point iteration limit (≥ 1).
@@ -178,20 +270,25 @@ pub struct MpcConfig {
     pub speed: SpeedConfig,
     /// Desired cruise speed, m/s (≥ 0); lowered in curves by the speed tracker.
     pub v_ref: f64,
+    /// Speed assumed along the horizon.
+    pub speed_prediction: SpeedPrediction,
     /// Lowest speed at which the prediction model is evaluated, m/s (> 0).
     /// The dynamic model divides by the speed.
     pub v_min_model: f64,
 }
 
 impl Default for MpcConfig {
-    /// Kinematic model, spatial stages of 0.15 m × 20 (3 m look-ahead, good
+    /// Model by regime (kinematic below, dynamic above the switch speed,
+    /// 0.98 m/s for the f1tenth car; steering lag 0.1 s), the disturbance
+    /// observer on, spatial stages of 0.15 m × 20 (3 m look-ahead, good
     /// for the 1:10 f1tenth car the parameters default to), condensed QP
     /// without move blocking, limits from [`VehicleParams::f1tenth`].
     fn default() -> Self {
         let params = VehicleParams::f1tenth();
         Self {
-            model: PredictionModel::Kinematic {
+            model: PredictionModel::Auto {
                 steer_time_constant: 0.1,
+                slip_ratio: 0.1,
             },
             discretization: Discretization::Distance {
                 ds: 0.15,
@@ -207,12 +304,14 @@ impl Default for MpcConfig {
             lane_bounds: None,
             delay_steps: 0,
             delay_s: 0.0,
+            observer: Some(ObserverConfig::default()),
             time_budget_s: 0.01,
             max_iter: 50,
             fast_path: true,
             params,
             speed: SpeedConfig::default(),
             v_ref: 3.0,
+            speed_prediction: SpeedPrediction::Tracker,
             v_min_model: 0.5,
         }
     }
@@ -239,16 +338,28 @@ fn nonneg(name: &str, v: f64) -> Result<(), MpcError> {
 }
 
 impl MpcConfig {
+    /// The speed (m/s) at which [`PredictionModel::Auto`] switches between
+    /// the kinematic and the dynamic model for these parameters and the
+    /// given slip ratio: `sqrt(slip_ratio C_r L l_r / (l_f m))`.
+    pub fn switch_speed(&self, slip_ratio: f64) -> f64 {
+        let p = &self.params;
+        (slip_ratio * p.cornering_stiffness_rear * p.wheelbase() * p.l_r / (p.l_f * p.mass)).sqrt()
+    }
+
     /// Check every rule stated on the fields.
     pub fn validate(&self) -> Result<(), MpcError> {
         if self.horizon == 0 {
             return Err(MpcError::InvalidConfig("horizon must be >= 1".into()));
         }
-        if let PredictionModel::Kinematic {
-            steer_time_constant,
-        } = self.model
-        {
-            pos("model.steer_time_constant", steer_time_constant)?;
+        pos(
+            "model.steer_time_constant",
+            self.model.steer_time_constant(),
+        )?;
+        if let PredictionModel::Auto { slip_ratio, .. } = self.model {
+            pos("model.slip_ratio", slip_ratio)?;
+        }
+        if let Some(o) = &self.observer {
+            pos("observer.time_constant", o.time_constant)?;
         }
         match self.discretization {
             Discretization::Time { dt, min_lookahead } => {

@@ -1,15 +1,37 @@
 //! Linearised, exactly discretised prediction models (one stage at a time).
 //!
-//! Each stage is `x_{k+1} = A_k x_k + B_k δ_k + w_k`, where `w_k` is the
-//! zero-order-hold image of the known curvature term (treated as an extra
-//! input column held at 1, so it goes through the same exact ZOH).
+//! Every model is written about its **equilibrium** on a path of constant
+//! curvature `κ` at speed `v`: the state `x_ss` (with `e_y = 0`) and the
+//! steering `u_ss` that keep the car on that circle. In continuous time
+//!
+//! ```text
+//! ẋ = A (x − x_ss) + B (u − u_ss) + E_d d   =   A x + B u + c + E_d d,   c = −A x_ss − B u_ss
+//! ```
+//!
+//! where `d` are two constant unknown disturbances (offset-free MPC, see
+//! [`super::ObserverConfig`]). A stage is the exact zero-order-hold image of
+//! that (the affine column `c` and the disturbance columns `E_d` go through
+//! the same matrix exponential as `B`), so `x_ss` is an exact fixed point of
+//! the discrete stage at `u = u_ss`, `d = 0`. The stage cost penalises
+//! `x − x_ss` and `u − u_ss`: the equilibrium is the reference, which is what
+//! makes the steady-state lateral error zero on a bend (the curvature
+//! feedforward). With a disturbance estimate `d̂` the reference moves to the
+//! equilibrium of the disturbed model, still with `e_y = 0`
+//! ([`StageModel::with_disturbance`]).
+//!
+//! Both models refer the state to the **centre of gravity**, the point
+//! `VehicleState` carries (`VehicleState::from_single_track`), so the
+//! measured pose and the model agree.
 
 use crate::controller::VehicleState;
 use crate::MpcError;
-use nalgebra::{SMatrix, SVector};
+use nalgebra::{Const, DimMin, SMatrix, SVector};
 use vehicle_models::discretize::zoh;
 use vehicle_models::models::LateralErrorModel;
 use vehicle_models::{FrenetPose, VehicleParams};
+
+/// Number of disturbance states of the offset-free formulation.
+pub const ND: usize = 2;
 
 /// One discrete stage of the prediction.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -18,10 +40,13 @@ pub struct Stage<const NX: usize> {
     pub a: SMatrix<f64, NX, NX>,
     /// Steering input column `B_k`, state units per radian.
     pub b: SVector<f64, NX>,
-    /// Known affine term (curvature / feedforward), state units.
+    /// Known affine term (curvature, equilibrium, disturbance estimate), state units.
     pub w: SVector<f64, NX>,
-    /// Steering feedforward of the stage, radians.
+    /// Equilibrium steering of the stage (the input reference), radians.
     pub delta_ref: f64,
+    /// Equilibrium state of the stage (`e_y = 0`): the reference of the
+    /// state at the end of the stage, state units.
+    pub x_ref: SVector<f64, NX>,
     /// Stage duration, seconds.
     pub dt: f64,
 }
@@ -33,9 +58,119 @@ impl<const NX: usize> Default for Stage<NX> {
             b: SVector::zeros(),
             w: SVector::zeros(),
             delta_ref: 0.0,
+            x_ref: SVector::zeros(),
             dt: 0.0,
         }
     }
+}
+
+/// Continuous-time affine model at one speed and curvature:
+/// `ẋ = A x + B u + c + E_d d`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Continuous<const NX: usize> {
+    /// State matrix `A`, 1/s.
+    pub a: SMatrix<f64, NX, NX>,
+    /// Steering input column `B`, state units per radian and second.
+    pub b: SVector<f64, NX>,
+    /// Affine (curvature) term `c`, state units per second.
+    pub c: SVector<f64, NX>,
+    /// Disturbance input `E_d`, state units per second per disturbance unit.
+    pub e_d: SMatrix<f64, NX, ND>,
+}
+
+/// A discrete stage with its disturbance terms (the engine's cache entry).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct StageModel<const NX: usize> {
+    /// The stage at `d = 0`.
+    pub stage: Stage<NX>,
+    /// Discrete disturbance input (ZOH image of `E_d`).
+    pub b_d: SMatrix<f64, NX, ND>,
+    /// Equilibrium state per unit disturbance (`e_y` row zero).
+    pub x_ref_d: SMatrix<f64, NX, ND>,
+    /// Equilibrium steering per unit disturbance.
+    pub u_ref_d: SMatrix<f64, 1, ND>,
+}
+
+impl<const NX: usize> Default for StageModel<NX> {
+    fn default() -> Self {
+        Self {
+            stage: Stage::default(),
+            b_d: SMatrix::zeros(),
+            x_ref_d: SMatrix::zeros(),
+            u_ref_d: SMatrix::zeros(),
+        }
+    }
+}
+
+impl<const NX: usize> StageModel<NX> {
+    /// The stage with the disturbance `d` folded into its affine term and
+    /// its reference moved to the disturbed equilibrium.
+    pub fn with_disturbance(&self, d: &SVector<f64, ND>) -> Stage<NX> {
+        let mut s = self.stage;
+        s.w += self.b_d * d;
+        s.x_ref += self.x_ref_d * d;
+        s.delta_ref += (self.u_ref_d * d)[0];
+        s
+    }
+}
+
+/// Exact ZOH stage of `c` over `dt`, with the equilibrium (`e_y` = 0) of the
+/// discrete model and its sensitivity to the disturbances. `ey` is the
+/// index of `e_y`; `NM` must be `NX + 2 + ND`.
+pub(crate) fn discretize<const NX: usize, const NM: usize>(
+    c: &Continuous<NX>,
+    dt: f64,
+    ey: usize,
+) -> Result<StageModel<NX>, MpcError>
+where
+    Const<NX>: DimMin<Const<NX>, Output = Const<NX>>,
+{
+    let mut cols = SMatrix::<f64, NX, { 2 + ND }>::zeros();
+    cols.set_column(0, &c.b);
+    cols.set_column(1, &c.c);
+    for j in 0..ND {
+        cols.set_column(2 + j, &c.e_d.column(j));
+    }
+    let (ad, bd) = zoh::<NX, { 2 + ND }, NM>(&c.a, &cols, dt)?;
+    // Equilibrium with e_y = 0 of the continuous model (the same point is a
+    // fixed point of the exact discretisation): unknowns are the other
+    // states and the input, which takes e_y's column.
+    let mut m = c.a;
+    m.set_column(ey, &c.b);
+    let mut rhs = SMatrix::<f64, NX, { 1 + ND }>::zeros();
+    rhs.set_column(0, &(-c.c));
+    for j in 0..ND {
+        rhs.set_column(1 + j, &(-c.e_d.column(j)));
+    }
+    let sol = m
+        .lu()
+        .solve(&rhs)
+        .filter(|s| s.iter().all(|v| v.is_finite()))
+        .ok_or_else(|| MpcError::Numerical("model: singular equilibrium system".into()))?;
+    let mut x_ref = sol.column(0).into_owned();
+    let delta_ref = x_ref[ey];
+    x_ref[ey] = 0.0;
+    let mut x_ref_d = SMatrix::<f64, NX, ND>::zeros();
+    let mut u_ref_d = SMatrix::<f64, 1, ND>::zeros();
+    for j in 0..ND {
+        let mut col = sol.column(1 + j).into_owned();
+        u_ref_d[j] = col[ey];
+        col[ey] = 0.0;
+        x_ref_d.set_column(j, &col);
+    }
+    Ok(StageModel {
+        stage: Stage {
+            a: ad,
+            b: bd.column(0).into_owned(),
+            w: bd.column(1).into_owned(),
+            delta_ref,
+            x_ref,
+            dt,
+        },
+        b_d: bd.fixed_columns::<ND>(2).into_owned(),
+        x_ref_d,
+        u_ref_d,
+    })
 }
 
 /// What the MPC engine needs from a prediction model.
@@ -44,47 +179,80 @@ pub(crate) trait ErrorModel<const NX: usize> {
     const EY: usize;
     /// Index of `e_ψ` in the state.
     const EPSI: usize;
-    /// Discrete stage at speed `v` (m/s, already floored), curvature `kappa`
-    /// (1/m), duration `dt` (s).
-    fn stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<Stage<NX>, MpcError>;
+    /// Discrete stage at speed `v` (m/s, already floored), mean curvature
+    /// `kappa` (1/m), duration `dt` (s).
+    fn stage_model(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<NX>, MpcError>;
+    /// Terminal cost-to-go of the stage cost (augmented DARE, see
+    /// [`super::terminal`]).
+    fn terminal(
+        st: &Stage<NX>,
+        q: &SVector<f64, NX>,
+        r_ff: f64,
+        r_dd: f64,
+    ) -> Result<super::terminal::Terminal<NX>, MpcError>;
     /// Diagonal of the stage state weight.
     fn q_diag(w: &super::MpcWeights) -> SVector<f64, NX>;
-    /// Reference (equilibrium) state at the given feedforward steering.
-    fn x_ref(delta_ref: f64) -> SVector<f64, NX>;
-    /// Initial state from the Frenet pose and the measured state; `v` is the
-    /// speed used by the model.
-    fn initial_state(pose: &FrenetPose, st: &VehicleState, v: f64) -> SVector<f64, NX>;
+    /// Measured state from the Frenet pose of the CoG and the vehicle state;
+    /// `v` is the speed used by the model.
+    fn measure(pose: &FrenetPose, st: &VehicleState, v: f64) -> SVector<f64, NX>;
 }
 
-/// Kinematic error model with first-order steering lag.
+/// Kinematic bicycle error model at the CoG with first-order steering lag.
+///
+/// State `[e_y (m), e_ψ (rad), δ (rad)]`, input the steering command (rad):
 ///
 /// ```text
-/// ė_y = v e_ψ
-/// ė_ψ = v tan(δ)/L − v κ  ≈ v/(L cos²δ_r) δ − v δ_r/(L cos²δ_r),  δ_r = atan(L κ)
-/// δ̇   = (δ_cmd − δ)/τ
+/// ė_y = v sin(e_ψ + β(δ)),               β(δ) = atan(l_r tan δ / L)  (kinematic slip at the CoG)
+/// ė_ψ = v cos β tan δ / L − κ v cos(e_ψ + β) / (1 − κ e_y)
+/// δ̇   = (δ_cmd − δ) / τ
 /// ```
+///
+/// linearised at its exact equilibrium on a circle of curvature `κ`:
+/// `sin β_ss = l_r κ`, `e_ψ,ss = −β_ss`, `tan δ_ss = L κ / cos β_ss`. The
+/// disturbances are a lateral-velocity bias on `ė_y` (m/s) and a yaw-rate
+/// bias on `ė_ψ` (rad/s): what tyre slip changes in this model.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KinematicErrorModel {
-    /// Wheelbase, metres.
+    /// Wheelbase `L`, metres.
     pub wheelbase: f64,
-    /// Steering lag time constant, seconds.
+    /// CoG to rear axle `l_r`, metres.
+    pub l_r: f64,
+    /// Steering lag time constant τ, seconds (> 0).
     pub tau: f64,
 }
 
 impl KinematicErrorModel {
-    /// Continuous `(A, [B w])` at speed `v` and curvature `kappa`, and `δ_ref`.
-    pub fn continuous(&self, v: f64, kappa: f64) -> (SMatrix<f64, 3, 3>, SMatrix<f64, 3, 2>, f64) {
-        let l = self.wheelbase;
-        let delta_r = (l * kappa).atan();
-        let c2 = delta_r.cos().powi(2);
+    /// Continuous model at speed `v` (m/s) and curvature `kappa` (1/m).
+    pub fn continuous(&self, v: f64, kappa: f64) -> Continuous<3> {
+        let (l, lr) = (self.wheelbase, self.l_r);
+        let beta = (lr * kappa).clamp(-0.99, 0.99).asin();
+        let delta = (l * kappa / beta.cos()).atan();
+        let (t, sec2) = (delta.tan(), 1.0 / delta.cos().powi(2));
+        let dbeta = (lr / l) * sec2 / (1.0 + (lr * t / l).powi(2));
         let mut a = SMatrix::<f64, 3, 3>::zeros();
         a[(0, 1)] = v;
-        a[(1, 2)] = v / (l * c2);
+        a[(0, 2)] = v * dbeta;
+        a[(1, 0)] = -kappa * kappa * v;
+        a[(1, 2)] = v / l * (beta.cos() * sec2 - beta.sin() * t * dbeta);
         a[(2, 2)] = -1.0 / self.tau;
-        let mut b = SMatrix::<f64, 3, 2>::zeros();
-        b[(2, 0)] = 1.0 / self.tau;
-        b[(1, 1)] = -v * delta_r / (l * c2);
-        (a, b, delta_r)
+        let b = SVector::<f64, 3>::new(0.0, 0.0, 1.0 / self.tau);
+        let x_ss = SVector::<f64, 3>::new(0.0, -beta, delta);
+        let mut e_d = SMatrix::<f64, 3, ND>::zeros();
+        e_d[(0, 0)] = 1.0;
+        e_d[(1, 1)] = 1.0;
+        Continuous {
+            a,
+            b,
+            c: -(a * x_ss + b * delta),
+            e_d,
+        }
+    }
+
+    /// The exact discrete stage of duration `dt` (s) at speed `v` (m/s) and
+    /// curvature `kappa` (1/m), with its equilibrium as reference (no
+    /// disturbance): the stage the MPC predicts with.
+    pub fn stage(&self, v: f64, kappa: f64, dt: f64) -> Result<Stage<3>, MpcError> {
+        Ok(discretize::<3, 7>(&self.continuous(v, kappa), dt, 0)?.stage)
     }
 }
 
@@ -92,99 +260,113 @@ impl ErrorModel<3> for KinematicErrorModel {
     const EY: usize = 0;
     const EPSI: usize = 1;
 
-    fn stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<Stage<3>, MpcError> {
-        let (a, b, delta_ref) = self.continuous(v, kappa);
-        let (ad, bd) = zoh::<3, 2, 5>(&a, &b, dt)?;
-        Ok(Stage {
-            a: ad,
-            b: bd.column(0).into_owned(),
-            w: bd.column(1).into_owned(),
-            delta_ref,
-            dt,
-        })
+    fn stage_model(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<3>, MpcError> {
+        discretize::<3, 7>(&self.continuous(v, kappa), dt, Self::EY)
+    }
+
+    fn terminal(
+        st: &Stage<3>,
+        q: &SVector<f64, 3>,
+        r_ff: f64,
+        r_dd: f64,
+    ) -> Result<super::terminal::Terminal<3>, MpcError> {
+        super::terminal::terminal::<3, 4>(&st.a, &st.b, q, r_ff, r_dd)
     }
 
     fn q_diag(w: &super::MpcWeights) -> SVector<f64, 3> {
         SVector::<f64, 3>::new(w.q_ey, w.q_epsi, 0.0)
     }
 
-    fn x_ref(delta_ref: f64) -> SVector<f64, 3> {
-        SVector::<f64, 3>::new(0.0, 0.0, delta_ref)
-    }
-
-    fn initial_state(pose: &FrenetPose, st: &VehicleState, _v: f64) -> SVector<f64, 3> {
+    fn measure(pose: &FrenetPose, st: &VehicleState, _v: f64) -> SVector<f64, 3> {
         SVector::<f64, 3>::new(pose.e_y, pose.e_psi, st.steer)
     }
 }
 
-/// Dynamic lateral-error model (Rajamani) from `vehicle-models`, with the
-/// path yaw rate `ψ̇_des = v κ` folded into the affine term and the
-/// feedforward `δ_ref = L κ + K_v v² κ`.
+/// Dynamic lateral-error model (Rajamani, `vehicle_models::models::LateralErrorModel`,
+/// at the CoG) with first-order steering lag.
+///
+/// State `[e_y (m), ė_y (m/s), e_ψ (rad), ė_ψ (rad/s), δ (rad)]`, input the
+/// steering command (rad): `ẋ₁…₄ = A x₁…₄ + B δ + E v κ`, `δ̇ = (δ_cmd − δ)/τ`.
+/// Its equilibrium on a bend is `δ_ss = L κ + K_v v² κ` and
+/// `e_ψ,ss = −l_r κ + l_f m v² κ / (C_r L)` (Rajamani §3.2). The
+/// disturbances are a lateral-acceleration bias on `ë_y` (m/s²) and a
+/// yaw-acceleration bias on `ë_ψ` (rad/s²).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DynamicErrorModel {
     model: LateralErrorModel,
-    wheelbase: f64,
-    understeer: f64,
+    tau: f64,
 }
 
 impl DynamicErrorModel {
-    /// Build for the given parameters (validated).
-    pub fn new(params: VehicleParams) -> Result<Self, MpcError> {
+    /// Build for the given parameters (validated) and steering lag `tau` (s, > 0).
+    pub fn new(params: VehicleParams, tau: f64) -> Result<Self, MpcError> {
+        if !(tau.is_finite() && tau > 0.0) {
+            return Err(MpcError::InvalidConfig(format!(
+                "steering time constant must be positive, got {tau}"
+            )));
+        }
         let model = LateralErrorModel::new(params, 1.0)?;
-        Ok(Self {
-            model,
-            wheelbase: params.wheelbase(),
-            understeer: params.understeer_gradient(),
-        })
+        Ok(Self { model, tau })
     }
 
-    /// Continuous `(A, [B, E v κ])` and `δ_ref` at speed `v`, curvature `kappa`.
-    pub fn continuous(
-        &mut self,
-        v: f64,
-        kappa: f64,
-    ) -> Result<(SMatrix<f64, 4, 4>, SMatrix<f64, 4, 2>, f64), MpcError> {
+    /// Continuous model at speed `v` (m/s) and curvature `kappa` (1/m).
+    pub fn continuous(&mut self, v: f64, kappa: f64) -> Result<Continuous<5>, MpcError> {
         self.model.set_speed(v)?;
-        let (a, b, e) = self.model.matrices();
-        let mut bw = SMatrix::<f64, 4, 2>::zeros();
-        bw.set_column(0, &b);
-        bw.set_column(1, &(e * (v * kappa)));
-        let delta_ref = self.wheelbase * kappa + self.understeer * v * v * kappa;
-        Ok((a, bw, delta_ref))
+        let (a4, b4, e4) = self.model.matrices();
+        let mut a = SMatrix::<f64, 5, 5>::zeros();
+        a.fixed_view_mut::<4, 4>(0, 0).copy_from(&a4);
+        a.fixed_view_mut::<4, 1>(0, 4).copy_from(&b4);
+        a[(4, 4)] = -1.0 / self.tau;
+        let mut b = SVector::<f64, 5>::zeros();
+        b[4] = 1.0 / self.tau;
+        let mut c = SVector::<f64, 5>::zeros();
+        c.fixed_rows_mut::<4>(0).copy_from(&(e4 * (v * kappa)));
+        let mut e_d = SMatrix::<f64, 5, ND>::zeros();
+        e_d[(1, 0)] = 1.0;
+        e_d[(3, 1)] = 1.0;
+        Ok(Continuous { a, b, c, e_d })
+    }
+
+    /// The exact discrete stage of duration `dt` (s) at speed `v` (m/s) and
+    /// curvature `kappa` (1/m), with its equilibrium as reference (no
+    /// disturbance): the stage the MPC predicts with.
+    pub fn stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<Stage<5>, MpcError> {
+        let c = self.continuous(v, kappa)?;
+        Ok(discretize::<5, 9>(&c, dt, 0)?.stage)
     }
 }
 
-impl ErrorModel<4> for DynamicErrorModel {
+impl ErrorModel<5> for DynamicErrorModel {
     const EY: usize = 0;
     const EPSI: usize = 2;
 
-    fn stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<Stage<4>, MpcError> {
-        let (a, b, delta_ref) = self.continuous(v, kappa)?;
-        let (ad, bd) = zoh::<4, 2, 6>(&a, &b, dt)?;
-        Ok(Stage {
-            a: ad,
-            b: bd.column(0).into_owned(),
-            w: bd.column(1).into_owned(),
-            delta_ref,
-            dt,
-        })
+    fn stage_model(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<5>, MpcError> {
+        let c = self.continuous(v, kappa)?;
+        discretize::<5, 9>(&c, dt, Self::EY)
     }
 
-    fn q_diag(w: &super::MpcWeights) -> SVector<f64, 4> {
-        SVector::<f64, 4>::new(w.q_ey, w.q_ey_dot, w.q_epsi, w.q_epsi_dot)
+    fn terminal(
+        st: &Stage<5>,
+        q: &SVector<f64, 5>,
+        r_ff: f64,
+        r_dd: f64,
+    ) -> Result<super::terminal::Terminal<5>, MpcError> {
+        super::terminal::terminal::<5, 6>(&st.a, &st.b, q, r_ff, r_dd)
     }
 
-    fn x_ref(_delta_ref: f64) -> SVector<f64, 4> {
-        SVector::<f64, 4>::zeros()
+    fn q_diag(w: &super::MpcWeights) -> SVector<f64, 5> {
+        SVector::<f64, 5>::new(w.q_ey, w.q_ey_dot, w.q_epsi, w.q_epsi_dot, 0.0)
     }
 
-    fn initial_state(pose: &FrenetPose, st: &VehicleState, v: f64) -> SVector<f64, 4> {
-        // Rajamani: ė_y = v_y + v_x e_ψ, ė_ψ = ψ̇ − v_x κ.
-        SVector::<f64, 4>::new(
+    fn measure(pose: &FrenetPose, st: &VehicleState, v: f64) -> SVector<f64, 5> {
+        // Rajamani: ė_y = v_y cos e_ψ + v_x sin e_ψ, ė_ψ = ψ̇ − v_x κ.
+        let (se, ce) = pose.e_psi.sin_cos();
+        SVector::<f64, 5>::new(
             pose.e_y,
-            st.v_y + v * pose.e_psi,
+            st.v_y * ce + v * se,
             pose.e_psi,
             st.yaw_rate - v * pose.curvature,
+            st.steer,
         )
     }
 }

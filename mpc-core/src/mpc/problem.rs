@@ -3,10 +3,17 @@
 //! Objective (both formulations, identical optimum):
 //!
 //! ```text
-//! J = Σ_{k=1}^{N−1} x_kᵀ Q x_k + (x_N − x_ref)ᵀ P_f (x_N − x_ref)
-//!   + Σ_{k=0}^{N−1} r_ff (δ_k − δ_ref,k)² + r_dd (δ_k − δ_{k−1})²      (δ_{−1} = previous command)
+//! J = Σ_{k=1}^{N−1} (x_k − x̄_k)ᵀ Q (x_k − x̄_k)
+//!   + Σ_{k=0}^{N−1} r_ff (δ_k − δ̄_k)² + r_dd (δ_k − δ_{k−1})²          (δ_{−1} = previous command)
+//!   + (x_N − x̄_N)ᵀ P_f (x_N − x̄_N) + 2 (x_N − x̄_N)ᵀ p_xu (δ_{N−1} − δ̄_N) + p_uu (δ_{N−1} − δ̄_N)²
 //!   + Σ_{k=1}^{N} (l1 σ_k + l2 σ_k²)                                     (lane slacks)
 //! ```
+//!
+//! with the references `x̄_{k+1} = stages[k].x_ref`, `δ̄_k = stages[k].delta_ref`
+//! (the equilibrium of each stage, `δ̄_N = δ̄_{N−1}`). The terminal term is the
+//! cost-to-go of the stage cost in the augmented state `[x; δ_prev]`
+//! (`super::terminal`); with `p_xu = 0`, `p_uu = 0` it is a plain
+//! terminal weight.
 //!
 //! handed to the solvers as `½ zᵀ P z + qᵀ z` with `P`, `q` equal to half the
 //! Hessian/gradient of `J`, subject to `x_{k+1} = A_k x_k + B_k δ_k + w_k`,
@@ -37,10 +44,12 @@ pub struct ProblemData<'a, const NX: usize> {
     pub x0: SVector<f64, NX>,
     /// Diagonal of the stage state weight `Q`.
     pub q_diag: SVector<f64, NX>,
-    /// Terminal weight `P_f` (symmetric).
+    /// Terminal weight `P_f` on `x_N − x̄_N` (symmetric).
     pub p_f: SMatrix<f64, NX, NX>,
-    /// Terminal reference state.
-    pub x_ref_n: SVector<f64, NX>,
+    /// Terminal cross weight between `x_N − x̄_N` and `δ_{N−1} − δ̄_{N−1}`.
+    pub p_xu: SVector<f64, NX>,
+    /// Terminal weight on `δ_{N−1} − δ̄_{N−1}`.
+    pub p_uu: f64,
     /// Weight on δ − δ_ref.
     pub r_ff: f64,
     /// Weight on δ_k − δ_{k−1}.
@@ -83,12 +92,8 @@ impl<const NX: usize> ProblemData<'_, NX> {
         }
     }
 
-    /// Reference of state `x_{k+1}`.
+    /// Reference of state `x_{k+1}`: the equilibrium of stage `k`.
     pub fn x_ref(&self, k: usize) -> SVector<f64, NX> {
-        if k + 1 == self.n() {
-            self.x_ref_n
-        } else {
-            SVector::zeros()
-        }
+        self.stages[k].x_ref
     }
 }

@@ -71,7 +71,8 @@ impl<const NX: usize> Sparse<NX> {
             x0: SVector::zeros(),
             q_diag: SVector::zeros(),
             p_f: SMatrix::zeros(),
-            x_ref_n: SVector::zeros(),
+            p_xu: SVector::zeros(),
+            p_uu: 0.0,
             r_ff: 0.0,
             r_dd: 0.0,
             u_prev: 0.0,
@@ -111,10 +112,14 @@ impl<const NX: usize> Sparse<NX> {
     ) {
         for k in 0..n {
             let diag = d.r_ff + if k + 1 < n { 2.0 } else { 1.0 } * d.r_dd;
-            f(k, k, diag);
+            f(k, k, diag + if k + 1 == n { d.p_uu } else { 0.0 });
             if k + 1 < n {
                 f(k, k + 1, -d.r_dd);
             }
+        }
+        // Terminal cross block between δ_{N−1} and x_N.
+        for i in 0..NX {
+            f(n - 1, Self::ix(n, n - 1, i), d.p_xu[i]);
         }
         for k in 0..n {
             let w = d.weight(k);
@@ -213,10 +218,17 @@ impl<const NX: usize> Sparse<NX> {
                 q[k] = -d.r_ff * st[k].delta_ref;
             }
             q[0] -= d.r_dd * d.u_prev;
-            let wn = d.weight(n - 1);
-            let gq = -(wn * d.x_ref(n - 1));
+            for k in 0..n {
+                let gq = -(d.weight(k) * d.x_ref(k));
+                for i in 0..NX {
+                    q[Self::ix(n, k, i)] = gq[i];
+                }
+            }
+            // Terminal cross terms (module `problem` docs).
+            let (xr, ur) = (d.x_ref(n - 1), st[n - 1].delta_ref);
+            q[n - 1] -= d.p_uu * ur + d.p_xu.dot(&xr);
             for i in 0..NX {
-                q[Self::ix(n, n - 1, i)] = gq[i];
+                q[Self::ix(n, n - 1, i)] -= d.p_xu[i] * ur;
             }
             if let Some(l) = d.lane {
                 for k in 0..n {
