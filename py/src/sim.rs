@@ -688,12 +688,13 @@ fn run_one(
     check_size(sc, cfg)?;
     let v_nom = cfg.nominal_speed(sc);
     let dt = 1.0 / cfg.control_rate_hz;
-    let mut ctrl = controllers::build_with(
+    let mut ctrl = controllers::build_for(
         kind,
         &sc.vehicle(),
         v_nom,
         dt,
         knobs.unwrap_or(kind.tuned_knobs()),
+        controllers::Servo::of(cfg),
     )
     .map_err(input_fail)?;
     let mut run = sim::run_with(sc, ctrl.as_mut(), cfg).map_err(fail)?;

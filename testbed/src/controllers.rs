@@ -4,9 +4,10 @@
 //! limits, wheelbase, understeer gradient) and the nominal speed; gains are
 //! the `mpc-core` defaults for the 1:10 car, which were tuned on the 1:10
 //! f1tenth car with ground-truth perception. For other cars the lengths that
-//! set the look-ahead geometry (MPC stage length, pure-pursuit look-ahead)
-//! scale with the wheelbase and the speed-scheduling speeds with
-//! `sqrt(wheelbase)`, so the dimensionless closed loop is the same.
+//! set the look-ahead geometry (pure-pursuit look-ahead) scale with the
+//! wheelbase and the speed-scheduling speeds with `sqrt(wheelbase)`, so the
+//! dimensionless closed loop is the same. The MPC's horizon is in time
+//! (1.5 s at every scale) and it is told the steering servo ([`Servo`]).
 //!
 //! # Tuning
 //! Every controller was tuned by the same procedure with the same budget
@@ -19,7 +20,10 @@
 //! tuning. The chosen factors are [`ControllerKind::tuned_knobs`].
 
 use mpc_core::lqr::{Lqr, LqrConfig};
-use mpc_core::mpc::{Discretization, LateralMpc, MpcConfig};
+use mpc_core::mpc::{
+    Discretization, LateralMpc, MpcConfig, MpcWeights, ObserverConfig, PredictionModel,
+    SpeedPrediction,
+};
 use mpc_core::pid::{Pid, PidConfig};
 use mpc_core::pure_pursuit::{PurePursuit, PurePursuitConfig};
 use mpc_core::stanley::{Stanley, StanleyConfig};
@@ -114,10 +118,19 @@ impl ControllerKind {
     /// J at the defaults and at the chosen knobs in the comments. Three of the
     /// ten chosen factors lie on the grid's edge (0.25 or 4); the grid was not
     /// widened so that every controller got the same budget.
+    ///
+    /// Exception, until the tuning on generated roads (issue 12 item 5)
+    /// redoes all five: the MPC's factors were re-chosen after its
+    /// structural fix (equilibrium reference, exact terminal cost,
+    /// observer, servo model, time stages), by hand from a small grid
+    /// (q_ey × {1.6, 1.8, 2, 2.5, 4}, r_ddelta × {3 … 14}, the r_ddelta speed
+    /// exponent {0, 1, 1.5, 2}) on every built-in scenario at both scales
+    /// plus the odd roads in `testbed/scenarios/` (hairpin, figure-eight,
+    /// speed ramp, chicane, oval), with truth perception.
     pub fn tuned_knobs(self) -> [f64; 2] {
         match self {
+            Self::Mpc => [1.8, 12.0],
             // Objective J at the default knobs [1, 1] -> at these knobs:
-            Self::Mpc => [1.6, 4.0],         // 0.0479 -> 0.0447
             Self::Pid => [0.4, 0.25],        // 0.0536 -> 0.0431
             Self::Stanley => [0.63, 1.0],    // 0.0416 -> 0.0400
             Self::PurePursuit => [0.4, 1.6], // 0.0364 -> 0.0361
@@ -126,9 +139,115 @@ impl ControllerKind {
     }
 }
 
+/// What a model-based controller is told about the car's actuation: the
+/// steering servo between its command and the wheels (the simulator's
+/// `SteeringActuator`: a pure delay, then a first-order lag) and whether
+/// the car follows the controller's speed command. Only the MPC uses it (its
+/// prediction model has the lag as a state, it compensates the delay and
+/// predicts the speed the car will drive); the baselines are the classical
+/// laws, which have no servo model and do not predict.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Servo {
+    /// Time constant of the first-order lag, s (≥ 0).
+    pub time_constant_s: f64,
+    /// Pure delay of the command, s (≥ 0).
+    pub delay_s: f64,
+    /// The car drives the controller's speed command
+    /// ([`crate::sim::SpeedSource::Controller`]); otherwise the speed is set
+    /// elsewhere (the scenario's profile) and the MPC holds the measured speed.
+    pub controller_speed: bool,
+}
+
+impl Default for Servo {
+    /// The simulator's default: 0.08 s lag behind a 0.02 s delay, speed from
+    /// the scenario ([`crate::sim::SimConfig::default`]).
+    fn default() -> Self {
+        Self {
+            time_constant_s: 0.08,
+            delay_s: 0.02,
+            controller_speed: false,
+        }
+    }
+}
+
+impl Servo {
+    /// The servo and speed source of a simulation config.
+    pub fn of(cfg: &crate::sim::SimConfig) -> Self {
+        Self {
+            time_constant_s: cfg.steer_time_constant_s,
+            delay_s: cfg.steer_delay_s,
+            controller_speed: cfg.speed_source == crate::sim::SpeedSource::Controller,
+        }
+    }
+}
+
+/// Nominal speed of the 1:10 scenarios, m/s: the MPC's steering-change
+/// weight is `r_ddelta · v_ref / NOMINAL_SPEED_TENTH`.
+const NOMINAL_SPEED_TENTH: f64 = 1.5;
+/// Stage duration of the MPC's horizon, s, and its number of stages (a
+/// 1.5 s preview at every speed and scale).
+const MPC_STAGE_S: f64 = 0.05;
+const MPC_HORIZON: usize = 30;
+
+/// The MPC of the comparison (see the module docs): model by regime with
+/// the servo's lag, the servo's delay compensated, the disturbance observer,
+/// time stages of [`MPC_STAGE_S`] × [`MPC_HORIZON`], knob factors on
+/// `q_ey` and `r_ddelta`, the latter also proportional to the nominal speed
+/// (the yaw-rate change a steering change makes grows with speed; the
+/// exponent 1 was chosen on the built-in and odd roads at both scales, the
+/// exponents 0 and 2 leave the 15 m/s curves too jerky or the 2.5 and
+/// 0.8 m/s tracks too loose), and a time budget of one control period.
+fn mpc_config(
+    vehicle: &VehicleParams,
+    v_ref: f64,
+    dt: f64,
+    knobs: [f64; 2],
+    servo: Servo,
+) -> MpcConfig {
+    let d = MpcConfig::default();
+    let speed_ratio = v_ref / NOMINAL_SPEED_TENTH;
+    MpcConfig {
+        model: PredictionModel::Auto {
+            steer_time_constant: servo.time_constant_s.max(MIN_MODEL_LAG_S),
+            slip_ratio: 0.1,
+        },
+        discretization: Discretization::Time {
+            dt: MPC_STAGE_S,
+            min_lookahead: 0.0,
+        },
+        horizon: MPC_HORIZON,
+        weights: MpcWeights {
+            q_ey: d.weights.q_ey * knobs[0],
+            r_ddelta: d.weights.r_ddelta * knobs[1] * speed_ratio,
+            ..d.weights
+        },
+        observer: Some(ObserverConfig::default()),
+        delay_s: servo.delay_s,
+        steer_max: vehicle.steer_max,
+        steer_rate_max: vehicle.steer_rate_max,
+        params: *vehicle,
+        v_ref,
+        speed_prediction: if servo.controller_speed {
+            SpeedPrediction::Tracker
+        } else {
+            SpeedPrediction::Measured
+        },
+        speed: mpc_core::speed::SpeedConfig {
+            v_max: d.speed.v_max.max(vehicle.v_max),
+            ..d.speed
+        },
+        time_budget_s: dt,
+        ..d
+    }
+}
+
+/// Lag time constant the MPC models for an (almost) ideal servo, s: the
+/// model needs τ > 0; this is far below a control period.
+const MIN_MODEL_LAG_S: f64 = 1e-3;
+
 /// Builds the tuned controller `kind` for the car `vehicle` at nominal speed
-/// `v_ref` (m/s, > 0) with control period `dt` (s, > 0): [`build_with`] at
-/// [`ControllerKind::tuned_knobs`].
+/// `v_ref` (m/s, > 0) with control period `dt` (s, > 0) and the default
+/// [`Servo`]: [`build_with`] at [`ControllerKind::tuned_knobs`].
 ///
 /// Errors: [`TestbedError::InvalidConfig`] for a non-positive speed or
 /// period, or the controller's own validation error.
@@ -142,7 +261,8 @@ pub fn build(
 }
 
 /// Builds controller `kind` with the knob factors `knobs` (positive, finite)
-/// applied to the parameters named by [`ControllerKind::knob_names`].
+/// applied to the parameters named by [`ControllerKind::knob_names`], for
+/// the default [`Servo`] ([`build_for`] with `Servo::default()`).
 pub fn build_with(
     kind: ControllerKind,
     vehicle: &VehicleParams,
@@ -150,6 +270,29 @@ pub fn build_with(
     dt: f64,
     knobs: [f64; 2],
 ) -> Result<Box<dyn Controller>, TestbedError> {
+    build_for(kind, vehicle, v_ref, dt, knobs, Servo::default())
+}
+
+/// Builds controller `kind` (knob factors `knobs`) for the car `vehicle`
+/// behind the steering servo `servo`.
+pub fn build_for(
+    kind: ControllerKind,
+    vehicle: &VehicleParams,
+    v_ref: f64,
+    dt: f64,
+    knobs: [f64; 2],
+    servo: Servo,
+) -> Result<Box<dyn Controller>, TestbedError> {
+    for (name, v) in [
+        ("servo time constant", servo.time_constant_s),
+        ("servo delay", servo.delay_s),
+    ] {
+        if !(v.is_finite() && v >= 0.0) {
+            return Err(TestbedError::config(format!(
+                "{name} must be finite and >= 0 s, got {v}"
+            )));
+        }
+    }
     if knobs.iter().any(|k| !(k.is_finite() && *k > 0.0)) {
         return Err(TestbedError::config(format!(
             "tuning knobs must be finite and > 0, got {knobs:?}"
@@ -169,30 +312,9 @@ pub fn build_with(
     vehicle.validate()?;
     let scale = vehicle.wheelbase() / WHEELBASE_TENTH;
     Ok(match kind {
-        ControllerKind::Mpc => {
-            let d = MpcConfig::default();
-            let ds = match d.discretization {
-                Discretization::Distance { ds, .. } => ds * scale,
-                Discretization::Time { .. } => 0.15 * scale,
-            };
-            let weights = mpc_core::mpc::MpcWeights {
-                q_ey: d.weights.q_ey * k1,
-                r_ddelta: d.weights.r_ddelta * k2,
-                ..d.weights
-            };
-            Box::new(LateralMpc::new(MpcConfig {
-                weights,
-                discretization: Discretization::Distance {
-                    ds,
-                    v_min: 0.5 * scale.sqrt(),
-                },
-                steer_max: vehicle.steer_max,
-                steer_rate_max: vehicle.steer_rate_max,
-                params: *vehicle,
-                v_ref,
-                ..d
-            })?)
-        }
+        ControllerKind::Mpc => Box::new(LateralMpc::new(mpc_config(
+            vehicle, v_ref, dt, knobs, servo,
+        ))?),
         ControllerKind::Pid => {
             let d = PidConfig::default();
             Box::new(Pid::new(PidConfig {

@@ -225,7 +225,14 @@ pub fn run(
     cfg: &SimConfig,
 ) -> Result<Run, TestbedError> {
     let v_nom = cfg.nominal_speed(scenario);
-    let mut ctrl = controllers::build(kind, &scenario.vehicle(), v_nom, 1.0 / cfg.control_rate_hz)?;
+    let mut ctrl = controllers::build_for(
+        kind,
+        &scenario.vehicle(),
+        v_nom,
+        1.0 / cfg.control_rate_hz,
+        kind.tuned_knobs(),
+        controllers::Servo::of(cfg),
+    )?;
     let mut r = run_with(scenario, ctrl.as_mut(), cfg)?;
     r.controller = kind.name().to_string();
     Ok(r)

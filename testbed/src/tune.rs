@@ -102,7 +102,9 @@ pub fn tune(
             let mut total = 0.0;
             for sc in scenarios {
                 let p = sc.vehicle();
-                let mut c = controllers::build_with(kind, &p, cfg.nominal_speed(sc), dt, knobs)?;
+                let servo = controllers::Servo::of(cfg);
+                let mut c =
+                    controllers::build_for(kind, &p, cfg.nominal_speed(sc), dt, knobs, servo)?;
                 let r = sim::run_with(sc, c.as_mut(), cfg)?;
                 total += objective(&r, p.steer_rate_max);
             }
