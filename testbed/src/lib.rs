@@ -11,7 +11,9 @@
 //! - [`report`]: markdown, JSON and CSV output;
 //! - [`plot`]: PNG figures;
 //! - [`experiment`]: compare, sweep and the seed experiment;
-//! - [`tune`]: the tuning procedure all controllers share.
+//! - [`tune`]: the tuning procedure all controllers share;
+//! - [`roads`]: generated roads and the Monte-Carlo bench on them;
+//! - [`speed_plan`]: curvature- and friction-limited speed profiles.
 
 pub mod controllers;
 mod error;
@@ -21,8 +23,10 @@ pub mod perception;
 pub mod plot;
 pub mod record;
 pub mod report;
+pub mod roads;
 pub mod scenario;
 pub mod sim;
+pub mod speed_plan;
 pub mod tune;
 
 pub use error::TestbedError;

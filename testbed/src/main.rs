@@ -18,8 +18,11 @@ use testbed::experiment::{self, SeedOptions, SweepSpec};
 use testbed::metrics::SCHEMA_VERSION;
 use testbed::perception::PerceptionConfig;
 use testbed::report;
+use testbed::roads::bench::{self as road_bench, BenchConfig};
+use testbed::roads::{self as gen_roads, RoadGenConfig, RoadKind, SpeedKind};
 use testbed::scenario::{Scale, Scenario};
 use testbed::sim::SimConfig;
+use testbed::speed_plan::SpeedPlan;
 use testbed::TestbedError;
 
 /// Closed-loop lane-keeping testbed: a simulated car on a road, seen by a
@@ -77,10 +80,12 @@ enum Command {
     /// Tune controllers by the procedure they all share (testbed::tune).
     ///
     /// For each controller: the full grid of its two knob factors (default
-    /// 7 × 7 from 1/4 to 4) on the tuning scenarios (straight and curve, 1:10,
-    /// ground truth), objective RMSE(e_y)/lane_width + RMS(steering
-    /// rate)/steer_rate_max. Prints the best factors, their objective and the
-    /// objective at the factors in use (ControllerKind::tuned_knobs).
+    /// 7 × 7 from 1/4 to 4) on the training roads (generated roads of seeds
+    /// 0..40 at --scale, ground truth; or --scenarios), objective
+    /// RMSE(e_y)/lane_width + RMS(yaw accel.) L/(v_max steer_rate_max).
+    /// Prints the best factors with their objective, mean RMSE and yaw
+    /// acceleration, and the objective at the factors in use
+    /// (ControllerKind::tuned_knobs) and at the defaults (1, 1).
     Tune(TuneArgs),
     /// Calibrate a camera from chessboard photos (lanekit::calib).
     ///
@@ -90,6 +95,96 @@ enum Command {
     /// rejects outlier views, prints the result with per-view RMS
     /// reprojection errors, and with --out writes it as ROS camera_info YAML.
     Calibrate(CalibrateArgs),
+    /// Generate reproducible random roads from seeds (testbed::roads).
+    ///
+    /// Straights and arcs joined by clothoids (radii from 1.5x the car's
+    /// minimum turning radius to 40 lane widths), bends, S-bends, chicanes,
+    /// hairpins, closed loops and self-crossing figure-eights, with
+    /// constant, ramped or curvature-limited speed profiles. Prints one row
+    /// per road (or, with --json, the list); with --out writes each road as
+    /// a scenario file NAME.toml that `testbed run --scenario` loads.
+    Roads(RoadsArgs),
+    /// Run every controller on generated roads and summarise (testbed::roads::bench).
+    ///
+    /// Roads of seeds --seed .. --seed + --count, every controller on each
+    /// (in parallel; the result does not depend on --jobs). Prints per
+    /// controller the completion rate and the median and p95 of the lateral
+    /// RMSE and RMS yaw acceleration over the completed runs (markdown, or
+    /// the JSON summary with --json); with --out also writes
+    /// bench-roads.json (with one row per road).
+    BenchRoads(BenchRoadsArgs),
+}
+
+/// Which roads to generate (shared by `roads` and `bench-roads`).
+#[derive(Debug, Clone, Args)]
+struct RoadGenArgs {
+    /// Number of roads (seeds --seed, --seed + 1, ...).
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    count: usize,
+
+    /// First road seed.
+    #[arg(long, default_value_t = 0, value_name = "S")]
+    seed: u64,
+
+    /// Scale: the 1:10 car or the full-size car.
+    #[arg(long, value_enum, default_value_t = ScaleArg::Tenth)]
+    scale: ScaleArg,
+
+    /// Only roads of this kind: open, loop or figure-eight (default: drawn per road).
+    #[arg(long, value_name = "KIND")]
+    kind: Option<RoadKind>,
+
+    /// Only this speed profile: constant, ramp or curvature-limited (default: drawn per road).
+    #[arg(long, value_name = "KIND")]
+    speed_kind: Option<SpeedKind>,
+}
+
+impl RoadGenArgs {
+    fn config(&self) -> RoadGenConfig {
+        RoadGenConfig {
+            kind: self.kind,
+            speed: self.speed_kind,
+            ..RoadGenConfig::new(self.scale.into())
+        }
+    }
+}
+
+#[derive(Debug, Clone, Args)]
+struct RoadsArgs {
+    #[command(flatten)]
+    gen: RoadGenArgs,
+
+    /// Write every road as DIR/NAME.toml.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Args)]
+struct BenchRoadsArgs {
+    #[command(flatten)]
+    gen: RoadGenArgs,
+
+    /// Controllers, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_name = "C,..",
+        default_value = "mpc,pid,stanley,pure-pursuit,lqr"
+    )]
+    controllers: Vec<ControllerKind>,
+
+    /// Perception (truth by default: camera runs take much longer).
+    #[arg(long, value_enum, default_value_t = PerceptionArg::Truth)]
+    perception: PerceptionArg,
+
+    /// Simulated duration of every run, s (> 0); default: each road's own
+    /// (to its end, or one lap). Short runs are for quick checks and tests.
+    #[arg(long, value_name = "S")]
+    duration: Option<f64>,
+
+    /// Write bench-roads.json into this folder.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -134,14 +229,18 @@ struct TuneArgs {
     )]
     controllers: Vec<ControllerKind>,
 
-    /// Tuning scenarios (built-in names or files), comma-separated.
-    #[arg(
-        long,
-        value_delimiter = ',',
-        value_name = "S,..",
-        default_value = "straight,curve"
-    )]
+    /// Tuning scenarios (built-in names or files), comma-separated, instead
+    /// of the generated training roads.
+    #[arg(long, value_delimiter = ',', value_name = "S,..")]
     scenarios: Vec<String>,
+
+    /// First seed of the generated training roads.
+    #[arg(long, default_value_t = testbed::tune::TRAIN_SEED, value_name = "S")]
+    train_seed: u64,
+
+    /// Number of generated training roads.
+    #[arg(long, default_value_t = testbed::tune::TRAIN_COUNT, value_name = "K")]
+    train_count: usize,
 
     /// Knob factors of the grid, comma-separated (> 0).
     #[arg(
@@ -273,6 +372,12 @@ struct CommonArgs {
     /// Constant speed overriding the scenario's profile, m/s (> 0).
     #[arg(long, value_name = "V")]
     speed: Option<f64>,
+
+    /// Replace the scenario's speed profile by a speed plan towards V m/s:
+    /// curvature- and friction-limited (testbed::speed_plan), the same for
+    /// every controller.
+    #[arg(long, value_name = "V", conflicts_with = "speed")]
+    speed_plan: Option<f64>,
 
     /// Perception noise: for truth the lateral noise std, m; for the camera
     /// the sensor noise std, grey levels (default: 0 for truth, 2 for the camera).
@@ -426,6 +531,8 @@ fn real_main(cli: Cli) -> Result<(), TestbedError> {
         Some(Command::Sweep(a)) => sweep(&a, cli.json),
         Some(Command::Tune(a)) => tune(&a, cli.json),
         Some(Command::Calibrate(a)) => calibrate(&a, cli.json),
+        Some(Command::Roads(a)) => roads(&a, cli.json),
+        Some(Command::BenchRoads(a)) => bench_roads(&a, cli.json),
     }
 }
 
@@ -572,34 +679,62 @@ fn calibrate(a: &CalibrateArgs, json: bool) -> Result<(), TestbedError> {
 }
 
 fn tune(a: &TuneArgs, json: bool) -> Result<(), TestbedError> {
-    let scenarios = a
-        .scenarios
-        .iter()
-        .map(|s| Scenario::resolve(s, a.sim.scale.into()))
-        .collect::<Result<Vec<_>, _>>()?;
+    let scale: Scale = a.sim.scale.into();
+    let scenarios = if a.scenarios.is_empty() {
+        if a.train_count == 0 {
+            return Err(TestbedError::config("--train-count must be at least 1"));
+        }
+        gen_roads::generate_many(a.train_seed, a.train_count, &RoadGenConfig::new(scale))?
+            .into_iter()
+            .map(|r| r.scenario)
+            .collect()
+    } else {
+        a.scenarios
+            .iter()
+            .map(|s| Scenario::resolve(s, scale))
+            .collect::<Result<Vec<_>, _>>()?
+    };
     let cfg = sim_config(&a.sim, PerceptionConfig::truth(), None)?;
+    #[derive(Serialize)]
+    struct TuneJson {
+        #[serde(flatten)]
+        result: testbed::tune::TuneResult,
+        in_use: testbed::tune::Candidate,
+        defaults: testbed::tune::Candidate,
+    }
     let mut results = Vec::new();
     let mut text = String::from(
-        "| controller | knobs | best factors | J best | factors in use | J in use |\n|---|---|---|---|---|---|\n",
+        "| controller | knobs | best factors | J best | RMSE (m) | yaw accel (rad/s²) | factors in use | J in use | J at (1, 1) |\n|---|---|---|---:|---:|---:|---|---:|---:|\n",
     );
     for &kind in &a.controllers {
         let r = testbed::tune::tune(kind, &scenarios, &a.factors, &cfg)?;
-        let used = kind.tuned_knobs();
-        let j_used = r
-            .candidates
-            .iter()
-            .find(|c| c.knobs == used)
-            .map_or(f64::NAN, |c| c.objective);
+        // The factors in use and the defaults are evaluated whether or not
+        // they lie on the grid.
+        let at = |knobs: [f64; 2]| -> Result<testbed::tune::Candidate, TestbedError> {
+            match r.candidates.iter().find(|c| c.knobs == knobs) {
+                Some(c) => Ok(c.clone()),
+                None => testbed::tune::evaluate(kind, knobs, &scenarios, &cfg),
+            }
+        };
+        let in_use = at(kind.tuned_knobs())?;
+        let defaults = at([1.0, 1.0])?;
         text.push_str(&format!(
-            "| {} | {} | {:?} | {:.4} | {:?} | {:.4} |\n",
+            "| {} | {} | {:?} | {:.4} | {:.4} | {:.3} | {:?} | {:.4} | {:.4} |\n",
             kind,
             kind.knob_names().join(", "),
             r.best.knobs,
             r.best.objective,
-            used,
-            j_used
+            r.best.rmse_lateral_m,
+            r.best.rms_yaw_accel_radps2,
+            in_use.knobs,
+            in_use.objective,
+            defaults.objective
         ));
-        results.push(r);
+        results.push(TuneJson {
+            result: r,
+            in_use,
+            defaults,
+        });
     }
     if json {
         out(&report::to_json(&results)?);
@@ -729,7 +864,13 @@ fn run_compare(
     json: bool,
     single: bool,
 ) -> Result<(), TestbedError> {
-    let sc = Scenario::resolve(scenario, a.sim.scale.into())?;
+    let mut sc = Scenario::resolve(scenario, a.sim.scale.into())?;
+    if let Some(v) = a.speed_plan {
+        sc = sc.with_speed_plan(&SpeedPlan {
+            target: v.into(),
+            ..SpeedPlan::default()
+        })?;
+    }
     let cfg = sim_config(&a.sim, perception(a.perception, a.noise), a.speed)?;
     let (runs, summary) = experiment::compare(&sc, kinds, &cfg)?;
     if let Some(dir) = &a.out {
@@ -796,6 +937,114 @@ fn sweep(a: &SweepArgs, json: bool) -> Result<(), TestbedError> {
     } else {
         let text: Vec<String> = summaries.iter().map(report::markdown_table).collect();
         out(&text.join("\n"));
+        Ok(())
+    }
+}
+
+fn roads(a: &RoadsArgs, json: bool) -> Result<(), TestbedError> {
+    if a.gen.count == 0 {
+        return Err(TestbedError::config("--count must be at least 1"));
+    }
+    let cfg = a.gen.config();
+    let roads = gen_roads::generate_many(a.gen.seed, a.gen.count, &cfg)?;
+    let mut files = Vec::new();
+    if let Some(dir) = &a.out {
+        for r in &roads {
+            let p = dir.join(format!("{}.toml", r.scenario.name));
+            report::write_file(&p, &r.file.to_toml_string()?)?;
+            files.push(p.display().to_string());
+        }
+    }
+    if json {
+        #[derive(Serialize)]
+        struct Row<'a> {
+            seed: u64,
+            name: &'a str,
+            kind: RoadKind,
+            speed_kind: SpeedKind,
+            features: &'a [gen_roads::Feature],
+            closed: bool,
+            length_m: f64,
+            min_radius_m: f64,
+            v_max_mps: f64,
+            duration_s: f64,
+            description: &'a str,
+            file: Option<&'a str>,
+        }
+        let rows: Vec<Row> = roads
+            .iter()
+            .enumerate()
+            .map(|(i, r)| Row {
+                seed: r.seed,
+                name: &r.scenario.name,
+                kind: r.kind,
+                speed_kind: r.speed_kind,
+                features: &r.features,
+                closed: r.scenario.closed,
+                length_m: r.scenario.centerline_length(),
+                min_radius_m: r.min_radius_m,
+                v_max_mps: r.scenario.speed.nominal(),
+                duration_s: r.scenario.duration_s,
+                description: &r.scenario.description,
+                file: files.get(i).map(String::as_str),
+            })
+            .collect();
+        return out_json(&rows);
+    }
+    let mut t = String::from(
+        "| seed | name | kind | speed | features | length (m) | min radius (m) | v max (m/s) |\n|---:|---|---|---|---|---:|---:|---:|\n",
+    );
+    for r in &roads {
+        let f: Vec<&str> = r.features.iter().map(|f| f.name()).collect();
+        t.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {:.1} | {:.2} | {:.2} |\n",
+            r.seed,
+            r.scenario.name,
+            r.kind,
+            r.speed_kind,
+            f.join(", "),
+            r.scenario.centerline_length(),
+            r.min_radius_m,
+            r.scenario.speed.nominal()
+        ));
+    }
+    out(&t);
+    if let Some(dir) = &a.out {
+        eprintln!(
+            "testbed: wrote {} scenario files to {}",
+            files.len(),
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
+fn bench_roads(a: &BenchRoadsArgs, json: bool) -> Result<(), TestbedError> {
+    if a.gen.count == 0 {
+        return Err(TestbedError::config("--count must be at least 1"));
+    }
+    let cfg = BenchConfig {
+        roads: a.gen.config(),
+        seed: a.gen.seed,
+        count: a.gen.count,
+        controllers: a.controllers.clone(),
+        sim: SimConfig {
+            perception: perception(a.perception, None),
+            duration_s: a.duration,
+            ..SimConfig::default()
+        },
+        progress: !json,
+    };
+    let summary = road_bench::bench_roads(&cfg)?;
+    if let Some(dir) = &a.out {
+        let p = dir.join("bench-roads.json");
+        report::write_json(&p, &summary)?;
+        eprintln!("testbed: wrote {}", p.display());
+    }
+    if json {
+        out_json(&summary)
+    } else {
+        out(&road_bench::markdown(&summary));
         Ok(())
     }
 }

@@ -112,6 +112,8 @@ use lanekit::synth::{LineStyle, MarkingColor, Road, RoadStyle};
 use serde::{Deserialize, Serialize};
 use vehicle_models::{Path, VehicleParams};
 
+use crate::roads::CurvatureProfile;
+use crate::speed_plan::SpeedPlan;
 use crate::TestbedError;
 
 /// Which car a scenario is built for.
@@ -376,12 +378,15 @@ fn polyline_length(pts: &[[f64; 2]], closed: bool) -> f64 {
 
 /// Time to drive from `s0` to `s1` (m) at `speed` (trapezoid on 1000
 /// intervals of `1/v`), s; `None` where a speed is not finite and positive.
-fn travel_time(speed: &SpeedProfile, s0: f64, s1: f64) -> Option<f64> {
+/// With `lap` (closed tracks) the profile is read at `s` wrapped into
+/// `[0, lap)`, as the simulator reads it.
+fn travel_time(speed: &SpeedProfile, s0: f64, s1: f64, lap: Option<f64>) -> Option<f64> {
     let n = 1000;
     let h = (s1 - s0) / n as f64;
     let mut t = 0.0;
     for i in 0..=n {
-        let v = speed.at(s0 + h * i as f64);
+        let s = s0 + h * i as f64;
+        let v = speed.at(lap.map_or(s, |l| s.rem_euclid(l)));
         if !(v.is_finite() && v > 0.0) {
             return None;
         }
@@ -396,9 +401,9 @@ fn travel_time(speed: &SpeedProfile, s0: f64, s1: f64) -> Option<f64> {
 /// (validation then reports them).
 fn default_duration(length: f64, closed: bool, initial_s: f64, speed: &SpeedProfile) -> f64 {
     let t = if closed {
-        travel_time(speed, initial_s, initial_s + length)
+        travel_time(speed, initial_s, initial_s + length, Some(length))
     } else {
-        travel_time(speed, initial_s, length).map(|t| t * DURATION_MARGIN)
+        travel_time(speed, initial_s, length, None).map(|t| t * DURATION_MARGIN)
     };
     match t {
         Some(t) if t.is_finite() && t > 0.0 => t,
@@ -490,6 +495,19 @@ impl Scenario {
             .as_deref()
             .and_then(|t| interp_table(t, s))
             .unwrap_or(self.road.lane_width)
+    }
+
+    /// This scenario with its speed profile replaced by `plan` on its own
+    /// reference path and car ([`SpeedPlan::plan`]), and the duration
+    /// recomputed for the new profile (to the end + 10 %, one lap closed).
+    /// Errors: [`TestbedError::InvalidConfig`] for an invalid plan.
+    pub fn with_speed_plan(&self, plan: &SpeedPlan) -> Result<Scenario, TestbedError> {
+        let mut sc = self.clone();
+        sc.speed = plan.plan(&self.path()?, &self.vehicle())?;
+        sc.duration_s =
+            default_duration(sc.centerline_length(), sc.closed, sc.initial.s, &sc.speed);
+        sc.validate()?;
+        Ok(sc)
     }
 
     /// Checks the geometry, speeds, duration and initial state: at least
@@ -1153,27 +1171,37 @@ pub struct DlcGeometry {
 // ---------------------------------------------------------------------------
 // File format.
 
-/// A speed in a scenario file: a number (m/s) or a table `[[s, v], ...]`
-/// (m, m/s).
+/// A speed in a scenario file: a number (m/s), a table `[[s, v], ...]`
+/// (m, m/s), or a speed plan `{ target = v, ... }` (curvature- and
+/// friction-limited, see [`crate::speed_plan`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(
     untagged,
-    expecting = "a speed in m/s (number) or a table [[s, v], ...] of arc length (m) and speed (m/s)"
+    expecting = "a speed in m/s (number), a table [[s, v], ...] of arc length (m) and speed (m/s), or a speed plan { target = v, ... } (keys: target, friction_use, lat_accel_max, accel_max, decel_max, lead_s, v_min)"
 )]
 pub enum SpeedSpec {
     /// Constant speed, m/s.
     Constant(f64),
     /// `[s m, v m/s]` pairs, `s` increasing.
     Table(Vec<[f64; 2]>),
+    /// A speed plan on the scenario's own reference path.
+    Plan(SpeedPlan),
 }
 
 impl SpeedSpec {
-    /// The scenario speed profile.
-    pub fn profile(&self) -> SpeedProfile {
-        match self {
+    /// The scenario speed profile on the road `path` for the car `vehicle`
+    /// (only a plan needs them).
+    /// Errors: [`TestbedError::InvalidConfig`] for an invalid plan.
+    pub fn profile_on(
+        &self,
+        path: &Path,
+        vehicle: &VehicleParams,
+    ) -> Result<SpeedProfile, TestbedError> {
+        Ok(match self {
             Self::Constant(v) => SpeedProfile::Constant(*v),
             Self::Table(t) => SpeedProfile::Table(t.iter().map(|p| (p[0], p[1])).collect()),
-        }
+            Self::Plan(p) => p.plan(path, vehicle)?,
+        })
     }
 }
 
@@ -1244,7 +1272,7 @@ impl BuiltinSpec {
         }
         let mut recompute = false;
         if let Some(sp) = &self.speed {
-            sc.speed = sp.profile();
+            sc.speed = sp.profile_on(&sc.path()?, &sc.vehicle())?;
             recompute = true;
         }
         if let Some(i) = &self.initial {
@@ -1296,8 +1324,19 @@ pub struct RoadSpec {
     /// Scale; `None` = the caller's default.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub scale: Option<Scale>,
-    /// Coarse centre line `[x, y]`, m, world frame.
+    /// Coarse centre line `[x, y]`, m, world frame (give this or
+    /// `curvature`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub waypoints: Vec<[f64; 2]>,
+    /// The centre line by its curvature: `[s, κ]` knots (m, 1/m, left
+    /// positive), κ linear between knots (straights, arcs and clothoids,
+    /// see [`crate::roads::CurvatureProfile`]); instead of `waypoints`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub curvature: Option<Vec<[f64; 2]>>,
+    /// Start pose `[x, y, heading]` (m, m, rad) of a `curvature` road;
+    /// default `[0, 0, 0]`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start: Option<[f64; 3]>,
     /// Closed track (first point not repeated).
     #[serde(default)]
     pub closed: bool,
@@ -1340,33 +1379,53 @@ fn default_road_name() -> String {
 /// Most vertices a densified file road may have.
 const MAX_VERTICES: usize = 500_000;
 
+impl Default for RoadSpec {
+    /// No geometry (set `waypoints` or `curvature`), name `custom`, every
+    /// other key at its default.
+    fn default() -> Self {
+        Self {
+            name: default_road_name(),
+            description: None,
+            scale: None,
+            waypoints: Vec::new(),
+            curvature: None,
+            start: None,
+            closed: false,
+            lane_width: None,
+            marking_width: None,
+            dashes: None,
+            color: None,
+            center_line: false,
+            asphalt_gray: None,
+            noise_amplitude: None,
+            speed: None,
+            duration_s: None,
+            initial: None,
+        }
+    }
+}
+
+/// A densified centre line: vertices, length (m), largest |κ| (1/m) and a
+/// phrase for the description.
+struct Centerline {
+    points: Vec<[f64; 2]>,
+    length: f64,
+    kmax: f64,
+    source: String,
+}
+
 impl RoadSpec {
-    /// The scenario (validated): the waypoints are fitted with a cubic
+    /// The scenario (validated). From `waypoints`: fitted with a cubic
     /// spline (`vehicle_models::Path`) and sampled uniformly in arc length
     /// every ≤ min(lane_width / 4, R_min / 20) (R_min: the spline's
-    /// smallest radius of curvature, sampled every lane_width / 8).
+    /// smallest radius of curvature, sampled every lane_width / 8). From
+    /// `curvature`: integrated from `start` ([`crate::roads::CurvatureProfile`])
+    /// and sampled uniformly every ≤ min(lane_width / 4, R_min / 20) (R_min
+    /// of the table); a closed one must return to its start pose.
     pub fn build(&self, default_scale: Scale) -> Result<Scenario, TestbedError> {
         let scale = self.scale.unwrap_or(default_scale);
         let sp = spec(scale);
         let name = &self.name;
-        let bad_wp = self
-            .waypoints
-            .iter()
-            .position(|p| !(p[0].is_finite() && p[1].is_finite()));
-        if let Some(i) = bad_wp {
-            return Err(TestbedError::config(format!(
-                "scenario {name}: waypoint {i} is not finite: {:?}",
-                self.waypoints[i]
-            )));
-        }
-        let need = if self.closed { 3 } else { 2 };
-        if self.waypoints.len() < need {
-            return Err(TestbedError::config(format!(
-                "scenario {name}: {} road needs at least {need} waypoints, got {}",
-                if self.closed { "a closed" } else { "an open" },
-                self.waypoints.len()
-            )));
-        }
         let lw = self.lane_width.unwrap_or(sp.lane);
         if !(lw.is_finite() && lw > 0.0) {
             return Err(TestbedError::config(format!(
@@ -1392,6 +1451,97 @@ impl RoadSpec {
         }
         style.validate()?;
 
+        let Centerline {
+            points: centerline,
+            length: len,
+            kmax,
+            source,
+        } = match &self.curvature {
+            Some(k) => {
+                if !self.waypoints.is_empty() {
+                    return Err(TestbedError::config(format!(
+                        "scenario {name}: give either waypoints or curvature, not both"
+                    )));
+                }
+                self.curvature_centerline(k, lw)?
+            }
+            None => {
+                if self.start.is_some() {
+                    return Err(TestbedError::config(format!(
+                        "scenario {name}: start is only used with a curvature table"
+                    )));
+                }
+                self.waypoint_centerline(lw)?
+            }
+        };
+
+        let mut initial = InitialState {
+            s: if self.closed {
+                0.0
+            } else {
+                (RUN_IN_LANE_WIDTHS * lw).min(0.5 * len)
+            },
+            ..InitialState::default()
+        };
+        if let Some(i) = &self.initial {
+            i.apply(&mut initial);
+        }
+        let description = self.description.clone().unwrap_or_else(|| {
+            format!(
+                "{} road {source}, {:.1} m{}, lane {lw} m, min radius {}",
+                if self.closed { "closed" } else { "open" },
+                len,
+                if self.closed { " per lap" } else { "" },
+                if kmax > 0.0 {
+                    format!("{:.2} m", 1.0 / kmax)
+                } else {
+                    "∞".into()
+                }
+            )
+        });
+        let mut sc = Scenario {
+            name: name.clone(),
+            description,
+            scale,
+            centerline,
+            closed: self.closed,
+            road: style,
+            speed: SpeedProfile::Constant(sp.speed),
+            duration_s: 1.0,
+            initial,
+            lane_width_profile: None,
+        };
+        if let Some(spd) = &self.speed {
+            sc.speed = spd.profile_on(&sc.path()?, &sc.vehicle())?;
+        }
+        sc.duration_s = self
+            .duration_s
+            .unwrap_or_else(|| default_duration(len, self.closed, sc.initial.s, &sc.speed));
+        sc.validate()?;
+        sc.road()?;
+        Ok(sc)
+    }
+
+    fn waypoint_centerline(&self, lw: f64) -> Result<Centerline, TestbedError> {
+        let name = &self.name;
+        let bad_wp = self
+            .waypoints
+            .iter()
+            .position(|p| !(p[0].is_finite() && p[1].is_finite()));
+        if let Some(i) = bad_wp {
+            return Err(TestbedError::config(format!(
+                "scenario {name}: waypoint {i} is not finite: {:?}",
+                self.waypoints[i]
+            )));
+        }
+        let need = if self.closed { 3 } else { 2 };
+        if self.waypoints.len() < need {
+            return Err(TestbedError::config(format!(
+                "scenario {name}: {} road needs at least {need} waypoints (or a curvature table), got {}",
+                if self.closed { "a closed" } else { "an open" },
+                self.waypoints.len()
+            )));
+        }
         let path = Path::from_waypoints(&self.waypoints, self.closed)?;
         let len = path.length();
         if !(len.is_finite() && len > 0.0) {
@@ -1416,60 +1566,53 @@ impl RoadSpec {
             )));
         }
         let count = if self.closed { n } else { n + 1 };
-        let centerline: Vec<[f64; 2]> = (0..count)
+        let points: Vec<[f64; 2]> = (0..count)
             .map(|i| {
                 let p = path.sample(len * i as f64 / n as f64);
                 [p.x, p.y]
             })
             .collect();
+        Ok(Centerline {
+            points,
+            length: len,
+            kmax,
+            source: format!("through {} waypoints", self.waypoints.len()),
+        })
+    }
 
-        let speed = self
-            .speed
-            .as_ref()
-            .map_or(SpeedProfile::Constant(sp.speed), SpeedSpec::profile);
-        let mut initial = InitialState {
-            s: if self.closed {
-                0.0
-            } else {
-                (RUN_IN_LANE_WIDTHS * lw).min(0.5 * len)
-            },
-            ..InitialState::default()
+    fn curvature_centerline(
+        &self,
+        knots: &[[f64; 2]],
+        lw: f64,
+    ) -> Result<Centerline, TestbedError> {
+        let name = &self.name;
+        let with_name = |e: TestbedError| match e {
+            TestbedError::InvalidConfig(m) => TestbedError::config(format!("scenario {name}: {m}")),
+            other => other,
         };
-        if let Some(i) = &self.initial {
-            i.apply(&mut initial);
+        let prof = CurvatureProfile::new(knots.to_vec()).map_err(with_name)?;
+        let start = self.start.unwrap_or([0.0; 3]);
+        if !start.iter().all(|v| v.is_finite()) {
+            return Err(TestbedError::config(format!(
+                "scenario {name}: start must be finite, got {start:?}"
+            )));
         }
-        let duration_s = self
-            .duration_s
-            .unwrap_or_else(|| default_duration(len, self.closed, initial.s, &speed));
-        let description = self.description.clone().unwrap_or_else(|| {
-            format!(
-                "{} road through {} waypoints, {:.1} m{}, lane {lw} m, min radius {}",
-                if self.closed { "closed" } else { "open" },
-                self.waypoints.len(),
-                len,
-                if self.closed { " per lap" } else { "" },
-                if kmax > 0.0 {
-                    format!("{:.2} m", 1.0 / kmax)
-                } else {
-                    "∞".into()
-                }
-            )
-        });
-        let sc = Scenario {
-            name: name.clone(),
-            description,
-            scale,
-            centerline,
-            closed: self.closed,
-            road: style,
-            speed,
-            duration_s,
-            initial,
-            lane_width_profile: None,
+        if self.closed {
+            prof.check_closed(start).map_err(with_name)?;
+        }
+        let kmax = prof.max_abs_curvature();
+        let ds = if kmax > 0.0 {
+            (lw / 4.0).min(1.0 / (20.0 * kmax))
+        } else {
+            lw / 4.0
         };
-        sc.validate()?;
-        sc.road()?;
-        Ok(sc)
+        let points = prof.polyline(start, ds, self.closed).map_err(with_name)?;
+        Ok(Centerline {
+            points,
+            length: prof.length(),
+            kmax,
+            source: format!("from a curvature table of {} knots", knots.len()),
+        })
     }
 }
 

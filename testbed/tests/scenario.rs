@@ -640,7 +640,10 @@ fn bad_files_give_the_right_errors() {
     );
     let (_, m) = parse_err("name = \"curve\"");
     assert!(m.contains("kind"), "{m}");
-    let (_, m) = parse_err("kind = \"road\"\nlane_width = 0.8");
+    // A road needs its geometry: waypoints or a curvature table.
+    let m = config_err(Scenario::from_toml_str("kind = \"road\"\nlane_width = 0.8"));
+    assert!(m.contains("waypoints") && m.contains("curvature"), "{m}");
+    let (_, m) = parse_err("kind = \"road\"\nwaypoint = [[0, 0], [1, 0]]");
     assert!(m.contains("waypoints"), "{m}");
     let (_, m) = parse_err("kind = \"builtin\"\nscale = \"tenth\"");
     assert!(m.contains("name"), "{m}");
@@ -709,7 +712,7 @@ fn load_and_resolve_report_paths() {
     std::fs::write(&txt, "kind = \"builtin\"\nname = \"curve\"").unwrap();
     assert!(config_err(Scenario::load(&txt)).contains(".toml or .json"));
     let bad = dir.path().join("bad.toml");
-    std::fs::write(&bad, "kind = \"road\"").unwrap();
+    std::fs::write(&bad, "kind = \"road\"\nwaypoint = [[0, 0], [1, 0]]").unwrap();
     match Scenario::load(&bad) {
         Err(TestbedError::Parse { path, message }) => {
             assert!(
