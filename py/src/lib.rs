@@ -14,6 +14,7 @@ mod camera;
 mod errors;
 mod lane;
 mod mpc;
+mod roads;
 mod sim;
 mod vehicle;
 
@@ -27,6 +28,7 @@ fn _lanempc(m: &Bound<'_, PyModule>) -> PyResult<()> {
     lane::register(m)?;
     camera::register(m)?;
     sim::register(m)?;
+    roads::register(m)?;
     // pyo3 keeps an `__all__` list; the Python submodules define the public
     // API, so the private module does not need one (and the stub stays simple).
     m.delattr("__all__")?;

@@ -23,7 +23,7 @@ use testbed::metrics::Summary;
 use testbed::perception::{CameraConfig, PerceptionConfig, TruthConfig};
 use testbed::record::{Run, TimeSeries};
 use testbed::report::{self, CSV_COLUMNS};
-use testbed::scenario::{Scale, Scenario as TbScenario};
+use testbed::scenario::{BuiltinSpec, Scale, Scenario as TbScenario, ScenarioFile};
 use testbed::sim::{self, SimConfig as TbSimConfig, SpeedSource};
 use testbed::TestbedError;
 
@@ -31,7 +31,7 @@ use crate::errors::{detach, guard, input_err, solver_err, Fail};
 
 /// A testbed error as a [`Fail`]: configuration, names, parsing and files
 /// are bad input; anything that happens while simulating is a solver failure.
-fn fail(e: TestbedError) -> Fail {
+pub(crate) fn fail(e: TestbedError) -> Fail {
     match e {
         TestbedError::InvalidConfig(_)
         | TestbedError::Unknown { .. }
@@ -42,11 +42,11 @@ fn fail(e: TestbedError) -> Fail {
 }
 
 /// A testbed error raised before any simulation ran: always bad input.
-fn input_fail(e: TestbedError) -> Fail {
+pub(crate) fn input_fail(e: TestbedError) -> Fail {
     Fail::Input(e.to_string())
 }
 
-fn parse_scale(s: &str) -> Result<Scale, Fail> {
+pub(crate) fn parse_scale(s: &str) -> Result<Scale, Fail> {
     match s.trim().to_ascii_lowercase().as_str() {
         "tenth" => Ok(Scale::Tenth),
         "full" => Ok(Scale::Full),
@@ -63,12 +63,12 @@ fn scale_name(s: Scale) -> &'static str {
     }
 }
 
-fn parse_controller(s: &str) -> Result<ControllerKind, Fail> {
+pub(crate) fn parse_controller(s: &str) -> Result<ControllerKind, Fail> {
     ControllerKind::parse(s).map_err(input_fail)
 }
 
 /// `json.loads(text)`.
-fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
+pub(crate) fn json_loads<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
     py.import("json")?.call_method1("loads", (text,))
 }
 
@@ -95,12 +95,26 @@ fn points_array<'py>(py: Python<'py>, pts: &[[f64; 2]]) -> PyResult<Bound<'py, P
 #[derive(Clone)]
 pub struct PyScenario {
     inner: TbScenario,
+    /// The scenario file it was built from, where there is one.
+    file: Option<ScenarioFile>,
 }
 
 impl PyScenario {
     fn checked(sc: TbScenario) -> Result<Self, Fail> {
         sc.validate().map_err(input_fail)?;
-        Ok(Self { inner: sc })
+        Ok(Self {
+            inner: sc,
+            file: None,
+        })
+    }
+
+    /// A scenario built from `file` at 1:10 unless the file names a scale.
+    pub(crate) fn from_file(file: ScenarioFile) -> Result<Self, Fail> {
+        let sc = file.build(Scale::Tenth).map_err(input_fail)?;
+        Ok(Self {
+            file: Some(file),
+            ..Self::checked(sc)?
+        })
     }
 }
 
@@ -116,7 +130,18 @@ impl PyScenario {
         let scale = parse_scale(scale)?;
         guard(|| {
             let sc = TbScenario::builtin(name, scale).map_err(input_fail)?;
-            Ok(Self::checked(sc)?)
+            let file = ScenarioFile::Builtin(BuiltinSpec {
+                name: sc.name.clone(),
+                scale: Some(scale),
+                label: None,
+                speed: None,
+                duration_s: None,
+                initial: None,
+            });
+            Ok(Self {
+                file: Some(file),
+                ..Self::checked(sc)?
+            })
         })
     }
 
@@ -127,8 +152,9 @@ impl PyScenario {
     #[staticmethod]
     fn load(path: PathBuf) -> PyResult<Self> {
         guard(|| {
-            let sc = TbScenario::load(&path).map_err(input_fail)?;
-            Ok(Self::checked(sc)?)
+            Ok(Self::from_file(
+                ScenarioFile::load(&path).map_err(input_fail)?,
+            )?)
         })
     }
 
@@ -136,8 +162,9 @@ impl PyScenario {
     #[staticmethod]
     fn from_toml(text: &str) -> PyResult<Self> {
         guard(|| {
-            let sc = TbScenario::from_toml_str(text).map_err(input_fail)?;
-            Ok(Self::checked(sc)?)
+            Ok(Self::from_file(
+                ScenarioFile::from_toml_str(text).map_err(input_fail)?,
+            )?)
         })
     }
 
@@ -145,9 +172,22 @@ impl PyScenario {
     #[staticmethod]
     fn from_json(text: &str) -> PyResult<Self> {
         guard(|| {
-            let sc = TbScenario::from_json_str(text).map_err(input_fail)?;
-            Ok(Self::checked(sc)?)
+            Ok(Self::from_file(
+                ScenarioFile::from_json_str(text).map_err(input_fail)?,
+            )?)
         })
+    }
+
+    /// The scenario as scenario-file TOML (what :meth:`from_toml` and
+    /// ``testbed run --scenario FILE.toml`` read back into the same
+    /// scenario): the file it was loaded or generated from, or ``kind =
+    /// "builtin"`` for a built-in. Raises ``LanempcError`` for a scenario
+    /// with no file form.
+    fn to_toml(&self) -> PyResult<String> {
+        match &self.file {
+            Some(f) => Ok(f.to_toml_string().map_err(input_fail)?),
+            None => Err(input_err("this scenario has no scenario-file form")),
+        }
     }
 
     /// Short name (``"straight"``, ``"lane-change"``, ...), used in reports.
@@ -307,7 +347,7 @@ fn scenario_arg(obj: &Bound<'_, PyAny>) -> PyResult<TbScenario> {
 }
 
 /// A controllers argument: one name or a sequence of names, non-empty, no duplicates.
-fn controllers_arg(obj: &Bound<'_, PyAny>) -> PyResult<Vec<ControllerKind>> {
+pub(crate) fn controllers_arg(obj: &Bound<'_, PyAny>) -> PyResult<Vec<ControllerKind>> {
     let names: Vec<String> = if let Ok(s) = obj.cast::<PyString>() {
         vec![s.extract::<String>()?]
     } else {
@@ -418,7 +458,7 @@ pub struct PySimConfig {
 
 impl PySimConfig {
     /// The Rust config; `LanempcError` text for an unknown name or a value out of range.
-    fn to_rust(&self) -> Result<TbSimConfig, Fail> {
+    pub(crate) fn to_rust(&self) -> Result<TbSimConfig, Fail> {
         let perception = match self.perception.trim().to_ascii_lowercase().as_str() {
             "truth" => PerceptionConfig::Truth(TruthConfig {
                 noise_e_y_std_m: self.noise_e_y_std_m,
@@ -592,6 +632,39 @@ impl PySimConfig {
 
     fn __copy__(&self) -> Self {
         self.clone()
+    }
+
+    /// Pickling (for process pools and Ray): rebuilt as
+    /// ``SimConfig(**fields)``.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, ())> {
+        let py = slf.py();
+        let c = slf.borrow();
+        let kw = PyDict::new(py);
+        kw.set_item("perception", &c.perception)?;
+        kw.set_item("control_rate_hz", c.control_rate_hz)?;
+        kw.set_item("plant_rate_hz", c.plant_rate_hz)?;
+        kw.set_item("seed", c.seed)?;
+        kw.set_item("speed", c.speed)?;
+        kw.set_item("duration_s", c.duration_s)?;
+        kw.set_item("speed_kp", c.speed_kp)?;
+        kw.set_item("accel_limit", c.accel_limit)?;
+        kw.set_item("speed_source", &c.speed_source)?;
+        kw.set_item("end_margin_lane_widths", c.end_margin_lane_widths)?;
+        kw.set_item("steer_time_constant_s", c.steer_time_constant_s)?;
+        kw.set_item("steer_delay_s", c.steer_delay_s)?;
+        kw.set_item("latency_s", c.latency_s)?;
+        kw.set_item("noise_e_y_std_m", c.noise_e_y_std_m)?;
+        kw.set_item("noise_e_psi_std_rad", c.noise_e_psi_std_rad)?;
+        kw.set_item("camera_rate_hz", c.camera_rate_hz)?;
+        kw.set_item("drop_probability", c.drop_probability)?;
+        kw.set_item("sensor_noise_std", c.sensor_noise_std)?;
+        kw.set_item("reference_range_m", c.reference_range_m)?;
+        kw.set_item("reference_points", c.reference_points)?;
+        let partial = py
+            .import("functools")?
+            .getattr("partial")?
+            .call((slf.get_type(),), Some(&kw))?;
+        Ok((partial, ()))
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {

@@ -15,6 +15,7 @@ import copy
 import csv
 import json
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -434,3 +435,114 @@ def test_compare_and_seed_experiment_refuse_oversized_runs(tmp_path: Path) -> No
         tb.seed_experiment(tmp_path, ["straight"], config=truth(duration_s=1e9), write_series=False)
     with pytest.raises(lanempc.LanempcError, match="lane-change"):
         tb.seed_experiment(tmp_path, ["moon"], config=truth(duration_s=0.1))
+
+
+# ---- generated roads and the bench -----------------------------------------------------
+
+
+def _turning_radius(scale: str) -> float:
+    """The car's minimum turning radius L / tan(delta_max), from the vehicle presets."""
+    from lanempc import vehicle
+
+    p = vehicle.VehicleParams.f1tenth() if scale == "tenth" else vehicle.VehicleParams.ford_escort()
+    return p.wheelbase / math.tan(p.steer_max)
+
+
+def _menger(c: np.ndarray, closed: bool) -> np.ndarray:
+    """Three-point curvature at the vertices of a polyline (numpy)."""
+    a, b, d = (np.roll(c, 1, 0), c, np.roll(c, -1, 0)) if closed else (c[:-2], c[1:-1], c[2:])
+    cross = (b[:, 0] - a[:, 0]) * (d[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (d[:, 0] - a[:, 0])
+    n = np.linalg.norm
+    return 2 * cross / (n(b - a, axis=1) * n(d - b, axis=1) * n(d - a, axis=1))
+
+
+def _proper_crossings(c: np.ndarray) -> int:
+    """Proper crossings of the closed polyline's non-adjacent segments (numpy)."""
+    p, q = c, np.roll(c, -1, 0)
+    m = len(c)
+
+    def orient(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
+        v = (b[..., 0] - a[..., 0]) * (x[..., 1] - a[..., 1]) - (b[..., 1] - a[..., 1]) * (
+            x[..., 0] - a[..., 0]
+        )
+        tol = 1e-9 * np.sum((b - a) ** 2, axis=-1)
+        return np.where(v > tol, 1, np.where(v < -tol, -1, 0))
+
+    i, j = np.triu_indices(m, 2)
+    keep = ~((i == 0) & (j == m - 1))
+    i, j = i[keep], j[keep]
+    a, b, x, y = p[i], q[i], p[j], q[j]
+    hit = (orient(a, b, x) * orient(a, b, y) < 0) & (orient(x, y, a) * orient(x, y, b) < 0)
+    return int(np.count_nonzero(hit))
+
+
+@pytest.mark.parametrize("scale", ["tenth", "full"])
+def test_generated_roads_are_reproducible_and_bounded(scale: str) -> None:
+    lo = 1.5 * _turning_radius(scale)
+    roads = [tb.generate_road(s, scale) for s in range(6)]
+    for s, sc in enumerate(roads):
+        assert sc.name == f"gen-{scale}-{s}" and sc.scale == scale
+        again = tb.generate_road(s, scale)
+        assert np.array_equal(again.centerline, sc.centerline)
+        assert again.to_toml() == sc.to_toml()
+        # The scenario file reads back into the same road.
+        back = tb.Scenario.from_toml(sc.to_toml())
+        assert np.array_equal(back.centerline, sc.centerline) and back.duration_s == sc.duration_s
+        k = np.abs(_menger(sc.centerline, sc.closed))
+        assert 1 / k.max() >= 0.99 * lo, (sc.name, 1 / k.max(), lo)
+    for a in range(6):
+        for b in range(a):
+            assert not np.array_equal(roads[a].centerline, roads[b].centerline)
+
+
+def test_road_kinds_and_the_figure_eight_crossing() -> None:
+    opts = tb.road_options()
+    assert opts["kinds"] == ["open", "loop", "figure-eight"]
+    assert opts["speeds"] == ["constant", "ramp", "curvature-limited"]
+    for seed in range(3):
+        f8 = tb.generate_road(seed, "tenth", kind="figure-eight", speed="ramp")
+        loop = tb.generate_road(seed, "tenth", kind="loop")
+        opened = tb.generate_road(seed, "tenth", kind="open", speed="constant")
+        assert f8.closed and loop.closed and not opened.closed
+        assert _proper_crossings(f8.centerline) == 1
+        assert _proper_crossings(loop.centerline) == 0
+        # A constant speed is one speed everywhere.
+        assert opened.speed_at(0.0) == opened.speed_at(opened.length / 2) == opened.speed
+    with pytest.raises(lanempc.LanempcError, match="figure-eight"):
+        tb.generate_road(0, kind="spiral")
+    with pytest.raises(lanempc.LanempcError, match="curvature-limited"):
+        tb.generate_road(0, speed="warp")
+    # Built-ins have a file form too; a scenario from a file keeps it.
+    assert 'name = "curve"' in tb.Scenario.builtin("curve").to_toml()
+
+
+def test_bench_pieces_compose_to_the_bench_summary() -> None:
+    cfg = truth(duration_s=4.0)
+    ctrl = ["pid", "lqr"]
+    whole = tb.bench_roads(3, seed=20, controllers=ctrl, config=cfg)
+    runs = [tb.bench_road(s, c, config=cfg) for s in range(20, 23) for c in ctrl]
+    # The run dicts survive pickling (what a process pool or Ray ships) ...
+    runs = [pickle.loads(pickle.dumps(r)) for r in runs]
+    # ... and any order gives the same summary.
+    assert tb.bench_roads_summary(runs[::-1]) == whole
+    assert whole["count"] == 3 and whole["seed"] == 20 and whole["scale"] == "tenth"
+    assert [c["name"] for c in whole["controllers"]] == ctrl
+    for i, c in enumerate(whole["controllers"]):
+        rows = [r["results"][i] for r in whole["roads"]]
+        done = [r for r in rows if r["completed"]]
+        assert c["completed"] == len(done) and c["completion_rate"] == len(done) / 3
+        e = np.array([r["rmse_lateral_m"] for r in done])
+        assert c["rmse_lateral_m"]["median"] == pytest.approx(np.percentile(e, 50), rel=1e-12)
+        assert c["rmse_lateral_m"]["p95"] == pytest.approx(np.percentile(e, 95), rel=1e-12)
+    with pytest.raises(lanempc.LanempcError, match="twice"):
+        tb.bench_roads_summary(runs + runs[:1])
+    with pytest.raises(lanempc.LanempcError, match="at least one"):
+        tb.bench_roads(0)
+    with pytest.raises(lanempc.LanempcError):
+        tb.bench_roads_summary([{"seed": 1}])
+
+
+def test_sim_config_pickles() -> None:
+    cfg = truth(duration_s=3.0, noise_e_y_std_m=0.01, reference_range_m=(0.0, 3.0))
+    back = pickle.loads(pickle.dumps(cfg))
+    assert back == cfg and back.duration_s == 3.0 and back.reference_range_m == (0.0, 3.0)

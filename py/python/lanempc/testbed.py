@@ -13,7 +13,18 @@ and any controller at 30 Hz, measured the way the seed measured it.
   exact centre line);
 - :func:`run`, :func:`compare`, :func:`sweep`, :func:`seed_experiment`:
   results as dicts of numpy arrays (one per CSV column of the ``testbed``
-  command) plus ``"summary"``, the same dict as the command's JSON summary.
+  command) plus ``"summary"``, the same dict as the command's JSON summary;
+- :func:`generate_road`: reproducible random roads from a seed (clothoid
+  bends, chicanes, hairpins, loops, figure-eights; speed plans), as
+  :class:`Scenario` objects (``to_toml()`` gives the scenario file);
+- :func:`bench_roads`: every controller on generated roads, summarised as
+  ``testbed bench-roads --json``; built from :func:`bench_road` (one
+  controller on one road, a picklable dict) and :func:`bench_roads_summary`
+  (the summary of any collection of those), so that any map gives the same
+  result::
+
+      runs = [tb.bench_road(s, c) for s in range(10) for c in tb.controllers()]
+      assert tb.bench_roads_summary(runs) == tb.bench_roads(10)
 
 Units: SI (m, s, rad); world frame x east / y north, yaw counter-clockwise;
 lateral errors ``e_y`` and heading errors positive to the LEFT. Bad input
@@ -32,9 +43,14 @@ Example::
 from lanempc._lanempc import (
     Scenario,
     SimConfig,
+    bench_road,
+    bench_roads,
+    bench_roads_summary,
     compare,
     controllers,
+    generate_road,
     knob_names,
+    road_options,
     run,
     scenarios,
     seed_experiment,
@@ -45,9 +61,14 @@ from lanempc._lanempc import (
 __all__ = [
     "Scenario",
     "SimConfig",
+    "bench_road",
+    "bench_roads",
+    "bench_roads_summary",
     "compare",
     "controllers",
+    "generate_road",
     "knob_names",
+    "road_options",
     "run",
     "scenarios",
     "seed_experiment",
