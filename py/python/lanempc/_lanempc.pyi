@@ -1213,7 +1213,7 @@ def read_camera_info(text: str) -> dict[str, Any]: ...
 # ---- testbed: begin ----------------------------------------------------------
 
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import final
 
 @final
@@ -1253,6 +1253,7 @@ class Scenario:
     def validate(self) -> None: ...
     def __reduce__(self) -> tuple[Callable[[str], Scenario], tuple[str]]: ...
     def __eq__(self, other: object, /) -> bool: ...
+    def to_toml(self) -> str: ...
 
 @final
 class SimConfig:
@@ -1337,5 +1338,28 @@ def seed_experiment(
     config: SimConfig | None = None,
     write_series: bool = True,
 ) -> dict[str, Any]: ...
+
+def generate_road(
+    seed: int, scale: str = "tenth", kind: str | None = None, speed: str | None = None
+) -> Scenario: ...
+def bench_road(
+    seed: int,
+    controller: str,
+    scale: str = "tenth",
+    config: SimConfig | None = None,
+    kind: str | None = None,
+    speed: str | None = None,
+) -> dict[str, Any]: ...
+def bench_roads_summary(runs: Iterable[dict[str, Any]]) -> dict[str, Any]: ...
+def bench_roads(
+    count: int,
+    seed: int = 0,
+    scale: str = "tenth",
+    controllers: str | Sequence[str] | None = None,
+    config: SimConfig | None = None,
+    kind: str | None = None,
+    speed: str | None = None,
+) -> dict[str, Any]: ...
+def road_options() -> dict[str, list[str]]: ...
 
 # ---- testbed: end ------------------------------------------------------------

@@ -16,6 +16,17 @@ and any controller at 30 Hz, measured the way the seed measured it.
   command) plus ``"summary"``, the same dict as the command's JSON summary;
   :func:`sweep` runs here or on Ray (``backend="ray"``, see
   :mod:`lanempc.backends`).
+- :func:`generate_road`: reproducible random roads from a seed (clothoid
+  bends, chicanes, hairpins, loops, figure-eights; speed plans), as
+  :class:`Scenario` objects (``to_toml()`` gives the scenario file);
+- :func:`bench_roads`: every controller on generated roads, summarised as
+  ``testbed bench-roads --json``; built from :func:`bench_road` (one
+  controller on one road, a picklable dict) and :func:`bench_roads_summary`
+  (the summary of any collection of those), so that any map gives the same
+  result::
+
+      runs = [tb.bench_road(s, c) for s in range(10) for c in tb.controllers()]
+      assert tb.bench_roads_summary(runs) == tb.bench_roads(10)
 
 Units: SI (m, s, rad); world frame x east / y north, yaw counter-clockwise;
 lateral errors ``e_y`` and heading errors positive to the LEFT. Bad input
@@ -46,9 +57,14 @@ from lanempc._lanempc import (
     LanempcError,
     Scenario,
     SimConfig,
+    bench_road,
+    bench_roads,
+    bench_roads_summary,
     compare,
     controllers,
+    generate_road,
     knob_names,
+    road_options,
     run,
     scenarios,
     seed_experiment,
@@ -58,9 +74,14 @@ from lanempc._lanempc import (
 __all__ = [
     "Scenario",
     "SimConfig",
+    "bench_road",
+    "bench_roads",
+    "bench_roads_summary",
     "compare",
     "controllers",
+    "generate_road",
     "knob_names",
+    "road_options",
     "run",
     "scenarios",
     "seed_experiment",
