@@ -169,12 +169,13 @@ pub fn bench_run_on(
         seed: road.seed,
         ..sim.clone()
     };
-    let mut ctrl = controllers::build_with(
+    let mut ctrl = controllers::build_for(
         kind,
         &sc.vehicle(),
         cfg.nominal_speed(sc),
         1.0 / cfg.control_rate_hz,
         knobs.unwrap_or(kind.tuned_knobs()),
+        controllers::Servo::of(&cfg),
     )?;
     let mut run = sim::run_with(sc, ctrl.as_mut(), &cfg)?;
     run.controller = kind.name().to_string();
