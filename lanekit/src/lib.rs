@@ -20,8 +20,12 @@
 //!   fixed-point remap table;
 //! - [`color`]: BGR/RGB to HSV/HLS/grey with OpenCV 8-bit semantics;
 //! - [`filter`]: Gaussian blur, binary threshold, morphology;
-//! - [`search`]: histogram, sliding windows, polynomial fit, tracking, speed-adaptive ROI;
+//! - [`search`]: histogram, sliding windows, polynomial fit, the per-frame detector, speed-adaptive ROI;
+//! - [`tracker`]: the lane tracker, an extended Kalman filter on a clothoid lane model
+//!   predicted from odometry (state at the rear axle, with its covariance);
 //! - [`pipeline`]: the configured per-frame chain and the [`search::LaneEstimate`] output;
+//! - [`setup`]: the pipeline for any camera: bird's-eye geometry from 4 point pairs or a
+//!   camera + mount + metric grid, and [`setup::birds_eye_from_straight_road`];
 //! - [`synth`]: a synthetic camera rendering flat roads (the ground truth of the tests);
 //! - [`calib`]: chessboard detection, intrinsic and extrinsic (mounting) calibration.
 
@@ -34,7 +38,9 @@ pub mod filter;
 pub mod geometry;
 pub mod pipeline;
 pub mod search;
+pub mod setup;
 pub mod synth;
+pub mod tracker;
 pub mod warp;
 
 pub use error::LaneError;

@@ -29,10 +29,10 @@ use crate::color::{channel_into, ColorChannel};
 use crate::filter::{gaussian_blur_into, FilterScratch, ThresholdConfig};
 use crate::geometry::{perspective_transform, BirdsEyeGrid};
 use crate::search::{
-    LaneEstimate, LaneModel, LaneTracker, MetricMap, RoiConfig, Side, TrackerConfig, Window,
-    WindowConfig,
+    LaneEstimate, LaneModel, MetricMap, RoiConfig, Side, TrackerConfig, Window, WindowConfig,
 };
 use crate::synth::SynthConfig;
+use crate::tracker::{FilterConfig, Motion, Tracker};
 use crate::warp::{BirdsEye, GeometryChain, RemapTable};
 use crate::{ChannelOrder, LaneError};
 
@@ -183,6 +183,7 @@ impl PipelineConfig {
                 max_width_variation: 0.25,
                 max_curvature: 2.0,
                 max_line_width_px: 20.0,
+                filter: FilterConfig::for_lane_width(0.8),
                 ..TrackerConfig::default()
             },
             poly_degree: 2,
@@ -232,6 +233,7 @@ impl PipelineConfig {
             lane_width_max: 5.0,
             max_width_variation: 0.8,
             max_curvature: 0.2,
+            filter: FilterConfig::for_lane_width(3.6),
             ..p.tracker
         };
         p
@@ -300,6 +302,7 @@ impl PipelineConfig {
                 lane_width_max: 1.5,
                 max_width_variation: 0.3,
                 max_curvature: 2.0,
+                filter: FilterConfig::for_lane_width(1.0),
                 ..TrackerConfig::default()
             },
             poly_degree: 2,
@@ -503,7 +506,7 @@ pub struct LanePipeline {
     intensity: GrayImage,
     /// The unblurred channel, scratch for `intensity`.
     channel: GrayImage,
-    tracker: LaneTracker,
+    tracker: Tracker,
     row_top: u32,
     speed: f64,
 }
@@ -520,7 +523,7 @@ impl LanePipeline {
             return Err(LaneError::InvalidConfig("bird's-eye image is empty".into()));
         }
         let map = cfg.metric_map(w, h)?;
-        let tracker = LaneTracker::new(cfg.tracker, cfg.windows, cfg.poly_degree)?;
+        let mut tracker = Tracker::new(cfg.tracker, cfg.windows, cfg.poly_degree)?;
         // Where the bird's-eye image sees the camera frame, shrunk by the
         // blur and opening radii plus one pixel (see `suppress_border_runs`).
         let white = RgbImage::from_pixel(cfg.input_width, cfg.input_height, Rgb([255, 255, 255]));
@@ -535,6 +538,7 @@ impl LanePipeline {
         });
         let k = 2 * (cfg.threshold.blur_ksize / 2 + cfg.threshold.open_ksize / 2 + 1) + 1;
         let valid = crate::filter::erode(&seen_mask, k)?;
+        tracker.set_valid_mask(valid.clone());
         let mut p = Self {
             cfg,
             table,
@@ -559,10 +563,15 @@ impl LanePipeline {
         Ok(p)
     }
 
-    /// Processes one frame at the longitudinal speed `speed_mps` (m/s; sets
-    /// the region of interest). Errors: a frame of another size than
-    /// configured → `BadImage`; a non-finite speed → `InvalidConfig`. A lane
-    /// that cannot be found is reported in the estimate's status, not as an error.
+    /// Processes one frame. `motion` is how the car moved since the previous
+    /// frame: a longitudinal speed alone (`f64`, m/s) or measured
+    /// [`crate::tracker::Odometry`] of the rear axle (speed, yaw rate, dt),
+    /// which the tracker's motion model uses to predict the lane
+    /// ([`crate::tracker`]); its speed sets the region of interest. The
+    /// estimate refers to the rear axle (the vehicle origin). Errors: a
+    /// frame of another size than configured → `BadImage`; a non-finite
+    /// speed or invalid odometry → `InvalidConfig`. A lane that cannot be
+    /// found is reported in the estimate's status, not as an error.
     ///
     /// The frame may own its pixels ([`RgbImage`]) or borrow them
     /// (`ImageBuffer<Rgb<u8>, &[u8]>` over a foreign buffer, e.g. a numpy
@@ -570,16 +579,14 @@ impl LanePipeline {
     pub fn process<C>(
         &mut self,
         frame: &ImageBuffer<Rgb<u8>, C>,
-        speed_mps: f64,
+        motion: impl Into<Motion>,
     ) -> Result<&LaneEstimate, LaneError>
     where
         C: Deref<Target = [u8]>,
     {
-        if !speed_mps.is_finite() {
-            return Err(LaneError::InvalidConfig(format!(
-                "speed must be finite, got {speed_mps}"
-            )));
-        }
+        let motion: Motion = motion.into();
+        motion.validate()?;
+        let speed_mps = motion.speed();
         let expect = (self.cfg.input_width, self.cfg.input_height);
         if frame.dimensions() != expect {
             return Err(LaneError::BadImage(format!(
@@ -604,7 +611,7 @@ impl LanePipeline {
         let weighted = self.update_intensity()?;
         let intensity = weighted.then_some((&self.intensity, self.cfg.threshold.threshold));
         self.tracker
-            .update_with_intensity(&self.binary, intensity, &self.map, self.row_top)
+            .update(&self.binary, intensity, &self.map, self.row_top, motion)
     }
 
     /// Whether the arc fit is weighted by intensity: the tracker asks for it,
@@ -687,8 +694,8 @@ impl LanePipeline {
         &self.tracker.sliding().windows
     }
 
-    /// The tracker (pixels used, method, sliding-window result).
-    pub fn tracker(&self) -> &LaneTracker {
+    /// The tracker (pixels used, method, sliding-window result, filter).
+    pub fn tracker(&self) -> &Tracker {
         &self.tracker
     }
 

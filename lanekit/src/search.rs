@@ -34,6 +34,7 @@
 use image::GrayImage;
 
 use crate::arc::{fit_concentric_weighted, ArcFitOptions, ConcentricFit, LaneArc};
+use crate::tracker::{FilterConfig, LaneState};
 use crate::LaneError;
 
 /// Largest supported polynomial degree.
@@ -1057,7 +1058,12 @@ pub enum LaneStatus {
     Ok,
     /// One line measured, the other inferred from it and the lane width.
     OneSide,
-    /// No usable line this frame.
+    /// No line measured this frame, but the lane is still tracked: the
+    /// estimate is the motion model's prediction from earlier frames and the
+    /// odometry ([`crate::tracker`]); its covariance says how far to trust it.
+    Predicted,
+    /// No usable line this frame (and no track: the covariance passed the
+    /// lost bound, or nothing was found yet).
     #[default]
     Lost,
 }
@@ -1119,8 +1125,17 @@ pub struct LaneEstimate {
     /// present the scalars above come from it and [`Self::sample_center`]
     /// samples it. `None` with [`LaneModel::Polynomial`], when the arc fit
     /// fails its checks (the polynomial scalars are reported then), or when
-    /// the lane is lost.
+    /// the lane is lost. With the tracker's filter this is the osculating
+    /// circle of the tracked clothoid at the rear axle.
     pub center_arc: Option<LaneArc>,
+    /// The tracked lane ([`crate::tracker`]): offset, heading, curvature,
+    /// curvature rate and width relative to the REAR AXLE (the vehicle
+    /// origin); `None` without the filter or when lost. When present
+    /// [`Self::sample_center`] samples this clothoid.
+    pub state: Option<LaneState>,
+    /// Covariance of [`Self::state`] (order offset m, heading rad, curvature
+    /// 1/m, curvature rate 1/m², width m; at the rear axle).
+    pub covariance: Option<[[f64; 5]; 5]>,
 }
 
 impl LaneEstimate {
@@ -1130,7 +1145,9 @@ impl LaneEstimate {
     /// number of points written: `out.len()`, or 0 (output untouched) when
     /// there is no centre line or `x0`/`dx` are not finite.
     ///
-    /// With an arc centre line ([`Self::center_arc`]) the samples lie exactly
+    /// With a tracked lane ([`Self::state`]) the samples lie on its clothoid
+    /// ([`LaneState::sample_x`]); else with an arc centre line
+    /// ([`Self::center_arc`]) the samples lie exactly
     /// on the arc ([`LaneArc::sample_x`]), also before and beyond the
     /// observed region; past the arc's extreme in `x` (a bend turning more
     /// than 90° from the car's heading) sampling continues along the arc in
@@ -1138,6 +1155,12 @@ impl LaneEstimate {
     /// `x`, not `x0 + i dx`. Otherwise the polynomial [`Self::center`] is
     /// evaluated.
     pub fn sample_center(&self, x0: f64, dx: f64, out: &mut [[f64; 4]]) -> usize {
+        if let Some(st) = self.state {
+            let n = st.sample_x(x0, dx, out);
+            if n > 0 || !(x0.is_finite() && dx.is_finite()) {
+                return n;
+            }
+        }
         if let Some(a) = self.center_arc {
             let n = a.sample_x(x0, dx, out);
             if n > 0 || !(x0.is_finite() && dx.is_finite()) {
@@ -1155,7 +1178,21 @@ impl LaneEstimate {
         out.len()
     }
 
-    fn lost(reference_x: f64, lane_width: f64) -> Self {
+    /// The lane direction at the reference point (rad, vehicle frame, left
+    /// positive): `−heading_error`, the same convention as
+    /// [`LaneArc::heading`] and the heading column of [`Self::sample_center`].
+    pub fn heading(&self) -> f64 {
+        -self.heading_error
+    }
+
+    /// Standard deviations of the offset (m) and heading (rad) at the rear
+    /// axle from [`Self::covariance`] (`None` without it).
+    pub fn offset_heading_std(&self) -> Option<(f64, f64)> {
+        self.covariance
+            .map(|c| (c[0][0].max(0.0).sqrt(), c[1][1].max(0.0).sqrt()))
+    }
+
+    pub(crate) fn lost(reference_x: f64, lane_width: f64) -> Self {
         Self {
             lane_width,
             reference_x,
@@ -1233,6 +1270,8 @@ pub struct TrackerConfig {
     /// ([`LaneTracker::update_with_intensity`]); only with a single-channel
     /// threshold (no `second` test).
     pub intensity_weights: bool,
+    /// The lane filter ([`crate::tracker`]): motion model, gates, lost bound.
+    pub filter: FilterConfig,
 }
 
 /// The lane model behind the estimate's scalars (see [`TrackerConfig::lane_model`]).
@@ -1325,6 +1364,7 @@ impl Default for TrackerConfig {
             arc_fit: ArcFitOptions::default(),
             window_slope_prediction: true,
             intensity_weights: true,
+            filter: FilterConfig::default(),
         }
     }
 }
@@ -1365,7 +1405,8 @@ impl TrackerConfig {
                 "TrackerConfig: invalid values {self:?}"
             )));
         }
-        self.arc_fit.validate()
+        self.arc_fit.validate()?;
+        self.filter.validate()
     }
 }
 
@@ -2068,6 +2109,8 @@ impl LaneTracker {
             right_pixels: rp,
             reference_x: xr,
             center_arc: arc.map(|(c, _)| c),
+            state: None,
+            covariance: None,
         };
     }
 }

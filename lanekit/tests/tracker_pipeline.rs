@@ -1,0 +1,378 @@
+//! The lane tracker in the pipeline, on frames of the synthetic camera
+//! driven along known roads (truth: `Road::lane_truth` at the rear axle)
+//! and on random-noise frames.
+#![allow(clippy::unwrap_used)]
+
+#[path = "common/drive.rs"]
+mod drive;
+
+use drive::{errors, odometry_between, path_from_curvature, pose_on, XorShift};
+use image::RgbImage;
+use lanekit::pipeline::{LanePipeline, PipelineConfig};
+use lanekit::search::{LaneEstimate, LaneStatus};
+use lanekit::synth::{Ground, Marking, MarkingColor, Road, RoadStyle, SynthCamera, SynthConfig};
+use lanekit::tracker::Odometry;
+
+/// Every preset with its frame size.
+fn presets() -> Vec<(&'static str, PipelineConfig)> {
+    vec![
+        ("synthetic_f1tenth", PipelineConfig::synthetic_f1tenth()),
+        ("synthetic_full_size", PipelineConfig::synthetic_full_size()),
+        ("monosim", PipelineConfig::monosim()),
+        ("udacity_advanced", PipelineConfig::udacity_advanced()),
+        ("udacity_p1", PipelineConfig::udacity_p1()),
+    ]
+}
+
+/// Noise frames of several kinds: i.i.d. uniform colour, grey Gaussian
+/// (σ 25 and 60 around mid grey), salt and pepper (5 % and 30 %), and
+/// uniform noise over a dark frame's lower half only.
+fn noise_frame(kind: usize, w: u32, h: u32, rng: &mut XorShift) -> RgbImage {
+    let mut img = RgbImage::new(w, h);
+    for (_, v, p) in img.enumerate_pixels_mut() {
+        let px = match kind {
+            0 => {
+                let r = rng.next_u64();
+                [r as u8, (r >> 8) as u8, (r >> 16) as u8]
+            }
+            1 | 2 => {
+                let s = if kind == 1 { 25.0 } else { 60.0 };
+                let g = (128.0 + s * rng.normal()).clamp(0.0, 255.0) as u8;
+                [g, g, g]
+            }
+            3 | 4 => {
+                let d = if kind == 3 { 0.05 } else { 0.3 };
+                let u = rng.uniform();
+                if u < 0.5 * d {
+                    [255, 255, 255]
+                } else if u < d {
+                    [0, 0, 0]
+                } else {
+                    [90, 90, 90]
+                }
+            }
+            _ => {
+                if v > h / 2 {
+                    let r = rng.next_u64();
+                    [r as u8, (r >> 8) as u8, (r >> 16) as u8]
+                } else {
+                    [20, 20, 20]
+                }
+            }
+        };
+        *p = image::Rgb(px);
+    }
+    img
+}
+
+/// Issue 16 item 10: random-noise frames never count as lanes (never `Ok`
+/// or `OneSide`), for every preset, frame by frame from a fresh state and
+/// as a sequence. `LANEKIT_NOISE_FRAMES` sets the frames per kind and
+/// preset (default 6; run once with 200).
+#[test]
+fn noise_frames_never_count_as_lanes() {
+    let per_kind: usize = std::env::var("LANEKIT_NOISE_FRAMES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(6);
+    let mut counts = [0usize; 4];
+    for (name, cfg) in presets() {
+        let (w, h) = (cfg.input_width, cfg.input_height);
+        let mut pipe = LanePipeline::new(cfg).unwrap();
+        for kind in 0..6 {
+            let mut rng = XorShift(0x9E37_79B9_7F4A_7C15 ^ ((kind as u64 + 1) * 7919));
+            for i in 0..per_kind {
+                let img = noise_frame(kind, w, h, &mut rng);
+                if i % 2 == 0 {
+                    pipe.reset();
+                }
+                let est = pipe.process(&img, 1.0 + i as f64).unwrap();
+                counts[est.status as usize] += 1;
+                assert!(
+                    !matches!(est.status, LaneStatus::Ok | LaneStatus::OneSide),
+                    "{name}: noise kind {kind} frame {i} counted as a lane: {est:?}"
+                );
+            }
+        }
+    }
+    println!("statuses over the noise frames (ok, one_side, predicted, lost): {counts:?}");
+}
+
+/// The 1:10 camera and pipeline with a road style.
+fn f1tenth_camera(road: &Road) -> (SynthCamera, LanePipeline) {
+    let cam = SynthCamera::new(SynthConfig::f1tenth_default(), road.ground().unwrap()).unwrap();
+    let pipe = LanePipeline::new(PipelineConfig::synthetic_f1tenth()).unwrap();
+    (cam, pipe)
+}
+
+/// Drives `poses` (every `dt` s) through the camera and pipeline, with
+/// odometry between them or (when `odometry` is false) only the speed.
+fn drive_poses(
+    cam: &mut SynthCamera,
+    pipe: &mut LanePipeline,
+    road: &Road,
+    poses: &[[f64; 3]],
+    dt: f64,
+    odometry: bool,
+) -> Vec<(LaneEstimate, (f64, f64))> {
+    let mut img = RgbImage::new(cam.width(), cam.height());
+    let mut out = Vec::with_capacity(poses.len());
+    for (i, p) in poses.iter().enumerate() {
+        cam.render_into(*p, &mut img).unwrap();
+        let odo = if i == 0 {
+            Odometry::new(0.0, 0.0, dt)
+        } else {
+            odometry_between(poses[i - 1], *p, dt)
+        };
+        let est = if odometry {
+            pipe.process(&img, odo).unwrap().clone()
+        } else {
+            pipe.process(&img, odo.speed_mps).unwrap().clone()
+        };
+        let truth = road.lane_truth(*p).unwrap();
+        if std::env::var("LANEKIT_VERBOSE").is_ok() {
+            println!(
+                "frame {i}: {:?} e {:+.4} (truth {:+.4}) psi {:+.4} (truth {:+.4}) k {:+.3} (truth {:+.3}) k' {:+.3} w {:.3} sd {:?} px {}/{} method {:?}",
+                est.status,
+                est.lateral_offset,
+                truth.lateral_offset,
+                est.heading_error,
+                truth.heading_error,
+                est.curvature,
+                truth.curvature,
+                est.state.map_or(f64::NAN, |s| s.curvature_rate),
+                est.lane_width,
+                est.offset_heading_std(),
+                est.left_pixels,
+                est.right_pixels,
+                pipe.tracker().method()
+            );
+        }
+        out.push((est.clone(), errors(&est, &truth)));
+    }
+    out
+}
+
+/// The hairpin of issue 13 at 1:10: 2 m straight, a 0.6 m clothoid into a
+/// R = 1.2 m left bend turning 180°, 0.6 m back out, 2 m straight; the car
+/// 1.5 m/s at 30 Hz, weaving ±4 cm around the centre line.
+fn hairpin() -> (Road, Vec<[f64; 3]>) {
+    let ds = 0.01;
+    let k = 1.0 / 1.2;
+    let arc = std::f64::consts::PI * 1.2 - 0.6;
+    let (pts, hd) = path_from_curvature(
+        [-1.0, 0.0, 0.0],
+        &[
+            (3.0, 0.0, 0.0),
+            (0.6, 0.0, k),
+            (arc, k, k),
+            (0.6, k, 0.0),
+            (3.0, 0.0, 0.0),
+        ],
+        ds,
+    );
+    let road = Road::from_path(&pts, &RoadStyle::f1tenth()).unwrap();
+    let v = 1.5 / 30.0;
+    let n = ((1.0 + 0.6 + arc + 0.6 + 2.0) / v) as usize;
+    let poses = (0..n)
+        .map(|i| {
+            let s = 1.0 + i as f64 * v;
+            let e = 0.04 * (0.9 * s).sin();
+            pose_on(&pts, &hd, ds, s, e, 0.02 * (0.9 * s).cos())
+        })
+        .collect();
+    (road, poses)
+}
+
+#[test]
+fn hairpin_is_tracked_with_odometry_and_no_line_goes_to_the_wrong_side() {
+    let (road, poses) = hairpin();
+    let (mut cam, mut pipe) = f1tenth_camera(&road);
+    let run = drive_poses(&mut cam, &mut pipe, &road, &poses, 1.0 / 30.0, true);
+    let mut worst = (0.0f64, 0.0f64);
+    let mut counts = [0usize; 4];
+    for (i, (est, (ey, epsi))) in run.iter().enumerate() {
+        counts[est.status as usize] += 1;
+        if i > 0 {
+            assert_ne!(est.status, LaneStatus::Lost, "frame {i}: {est:?}");
+        }
+        if est.status != LaneStatus::Lost {
+            worst = (worst.0.max(ey.abs()), worst.1.max(epsi.abs()));
+            // A line given to the wrong side is off by a lane width (0.8 m).
+            assert!(
+                ey.abs() < 0.04,
+                "frame {i}: offset error {ey} ({:?})",
+                est.status
+            );
+            assert!(
+                epsi.abs() < 3f64.to_radians(),
+                "frame {i}: heading error {epsi}"
+            );
+        }
+    }
+    println!(
+        "hairpin: {} frames, statuses (ok, one_side, predicted, lost) {counts:?}, worst offset {:.4} m, heading {:.3} deg",
+        run.len(),
+        worst.0,
+        worst.1.to_degrees()
+    );
+}
+
+/// A straight 1:10 road with a stop line across the lane and a crossing
+/// road (two lines at right angles) ahead.
+fn straight_with_stop_line_and_crossing() -> Road {
+    let style = RoadStyle::f1tenth();
+    let (pts, _) = path_from_curvature([-1.0, 0.0, 0.0], &[(12.0, 0.0, 0.0)], 0.01);
+    Road::from_path(&pts, &style).unwrap()
+}
+
+fn ground_with_extras(road: &Road) -> Ground {
+    let mut markings: Vec<Marking> = road.markings();
+    let w = road.style().marking_width;
+    // Stop line at x = 3 m, 0.1 m wide, across the lane.
+    markings.push(Marking::solid(
+        vec![[3.0, -0.4], [3.0, 0.4]],
+        0.1,
+        MarkingColor::White,
+    ));
+    // A crossing road's two lines at x = 6 m and 6.8 m, far beyond the lane.
+    for x in [6.0, 6.8] {
+        markings.push(Marking::solid(
+            vec![[x, -3.0], [x, 3.0]],
+            w,
+            MarkingColor::White,
+        ));
+    }
+    Ground::Procedural {
+        asphalt_gray: road.style().asphalt_gray,
+        noise_amplitude: road.style().noise_amplitude,
+        markings,
+        shadows: Vec::new(),
+    }
+}
+
+#[test]
+fn stop_lines_and_crossings_are_not_lane_lines() {
+    let road = straight_with_stop_line_and_crossing();
+    let mut cam =
+        SynthCamera::new(SynthConfig::f1tenth_default(), ground_with_extras(&road)).unwrap();
+    let mut pipe = LanePipeline::new(PipelineConfig::synthetic_f1tenth()).unwrap();
+    let v = 1.5 / 30.0;
+    let poses: Vec<[f64; 3]> = (0..150)
+        .map(|i| [i as f64 * v, 0.05, 0.01 * (i as f64 * 0.1).sin()])
+        .collect();
+    let run = drive_poses(&mut cam, &mut pipe, &road, &poses, 1.0 / 30.0, true);
+    let mut worst = 0.0f64;
+    for (i, (est, (ey, epsi))) in run.iter().enumerate() {
+        assert!(
+            matches!(
+                est.status,
+                LaneStatus::Ok | LaneStatus::OneSide | LaneStatus::Predicted
+            ),
+            "frame {i}: {est:?}"
+        );
+        worst = worst.max(ey.abs());
+        assert!(ey.abs() < 0.02, "frame {i}: offset error {ey} {est:?}");
+        assert!(
+            epsi.abs() < 1.5f64.to_radians(),
+            "frame {i}: heading error {epsi}"
+        );
+    }
+    println!("stop line and crossing: worst offset error {worst:.4} m");
+}
+
+#[test]
+fn lost_only_when_the_covariance_passes_its_bound() {
+    // Track a straight road, then frames of bare asphalt: the estimate is
+    // the prediction (status Predicted) while its offset and heading
+    // standard deviations are within the bound, then Lost.
+    let style = RoadStyle::f1tenth();
+    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], &[(20.0, 0.0, 0.0)], 0.01);
+    let road = Road::from_path(&pts, &style).unwrap();
+    let (mut cam, mut pipe) = f1tenth_camera(&road);
+    let mut bare = SynthCamera::new(
+        SynthConfig::f1tenth_default(),
+        Ground::Procedural {
+            asphalt_gray: style.asphalt_gray,
+            noise_amplitude: style.noise_amplitude,
+            markings: Vec::new(),
+            shadows: Vec::new(),
+        },
+    )
+    .unwrap();
+    let dt = 1.0 / 30.0;
+    let mut img = RgbImage::new(640, 480);
+    let mut prev = pose_on(&pts, &hd, 0.01, 0.0, 0.0, 0.0);
+    let bound = pipe.config().tracker.filter.max_offset_std;
+    let hbound = pipe.config().tracker.filter.max_heading_std;
+    let mut seen_predicted = 0;
+    let mut lost_at = None;
+    for i in 0..400 {
+        let p = pose_on(&pts, &hd, 0.01, 0.05 * i as f64, 0.0, 0.0);
+        if i < 20 {
+            cam.render_into(p, &mut img).unwrap();
+        } else {
+            bare.render_into(p, &mut img).unwrap();
+        }
+        let est = pipe
+            .process(&img, odometry_between(prev, p, dt))
+            .unwrap()
+            .clone();
+        prev = p;
+        if i < 20 {
+            assert_eq!(est.status, LaneStatus::Ok, "frame {i}");
+            continue;
+        }
+        match est.status {
+            LaneStatus::Predicted => {
+                assert!(lost_at.is_none(), "frame {i}: predicted after lost");
+                let (se, sh) = est.offset_heading_std().unwrap();
+                assert!(se <= bound && sh <= hbound, "frame {i}: {se} {sh}");
+                seen_predicted += 1;
+            }
+            LaneStatus::Lost => {
+                lost_at.get_or_insert(i);
+            }
+            s => panic!("frame {i}: bare asphalt gave {s:?}"),
+        }
+    }
+    assert!(seen_predicted > 10, "{seen_predicted}");
+    assert!(lost_at.is_some(), "never lost");
+    println!("predicted for {seen_predicted} frames, lost at frame {lost_at:?}");
+}
+
+#[test]
+fn noise_after_a_tracked_lane_is_never_a_lane() {
+    // A lane tracked for a second, then noise frames: the estimate is the
+    // prediction (its covariance growing) until lost, never `Ok`/`OneSide`.
+    let style = RoadStyle::f1tenth();
+    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], &[(30.0, 0.0, 0.0)], 0.01);
+    let road = Road::from_path(&pts, &style).unwrap();
+    let (mut cam, mut pipe) = f1tenth_camera(&road);
+    let mut img = RgbImage::new(640, 480);
+    let dt = 1.0 / 30.0;
+    let mut prev = pose_on(&pts, &hd, 0.01, 0.0, 0.0, 0.0);
+    let mut rng = XorShift(77);
+    let mut statuses = [0usize; 4];
+    for i in 0..120 {
+        let p = pose_on(&pts, &hd, 0.01, 0.05 * i as f64, 0.02, 0.0);
+        if i < 30 {
+            cam.render_into(p, &mut img).unwrap();
+        } else {
+            img = noise_frame(i % 6, 640, 480, &mut rng);
+        }
+        let est = pipe
+            .process(&img, odometry_between(prev, p, dt))
+            .unwrap()
+            .clone();
+        prev = p;
+        if i >= 30 {
+            statuses[est.status as usize] += 1;
+            assert!(
+                matches!(est.status, LaneStatus::Predicted | LaneStatus::Lost),
+                "noise frame {i}: {est:?}"
+            );
+        }
+    }
+    println!("noise after tracking (ok, one_side, predicted, lost): {statuses:?}");
+}
