@@ -18,10 +18,17 @@
 //!   Between frames, for dropped frames and while the lane is `Lost`, the
 //!   last path is kept.
 
-use lanekit::pipeline::PipelineConfig;
-use lanekit::synth::SynthConfig;
+use image::RgbImage;
+use lanekit::camera::CameraModel;
+use lanekit::geometry::CameraMount;
+use lanekit::pipeline::{LanePipeline, PipelineConfig};
+use lanekit::search::{LaneEstimate, LaneStatus};
+use lanekit::synth::{SynthCamera, SynthConfig};
+use lanekit::tracker::Odometry;
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
 
-use crate::scenario::Scale;
+use crate::scenario::{Scale, Scenario};
 use crate::TestbedError;
 
 /// Ground-truth perception.
@@ -53,6 +60,10 @@ pub struct CameraConfig {
     /// The camera and its mounting; `None` = the preset of the scenario's
     /// scale and lane ([`CameraConfig::synth_for`]).
     pub synth: Option<SynthConfig>,
+    /// Replaces the camera (intrinsics, distortion) of `synth` or the preset.
+    pub camera: Option<CameraModel>,
+    /// Replaces the mounting (relative to the REAR AXLE) of `synth` or the preset.
+    pub mount: Option<CameraMount>,
     /// The lane detector; `None` = the preset matching the default camera
     /// ([`CameraConfig::pipeline_for`]).
     pub pipeline: Option<PipelineConfig>,
@@ -62,11 +73,15 @@ pub struct CameraConfig {
     pub reference_range_m: Option<(f64, f64)>,
     /// Number of reference points sampled over the range (≥ 4).
     pub reference_points: usize,
+    /// Noise of the odometry handed to the tracker: standard deviation of
+    /// the speed as a fraction of it, and of the yaw rate (rad/s), per
+    /// frame interval (both ≥ 0).
+    pub odometry_noise: (f64, f64),
 }
 
 impl Default for CameraConfig {
     /// 30 Hz, no latency, no drops, sensor noise 2 grey levels, presets by scale,
-    /// 48 reference points.
+    /// 48 reference points, odometry noise 1 % of the speed and 0.01 rad/s.
     fn default() -> Self {
         Self {
             rate_hz: 30.0,
@@ -74,9 +89,12 @@ impl Default for CameraConfig {
             drop_probability: 0.0,
             sensor_noise_std: 2.0,
             synth: None,
+            camera: None,
+            mount: None,
             pipeline: None,
             reference_range_m: None,
             reference_points: 48,
+            odometry_noise: (0.01, 0.01),
         }
     }
 }
@@ -92,7 +110,8 @@ fn preset(scale: Scale, lane_width: f64) -> u8 {
 }
 
 impl CameraConfig {
-    /// The camera (or `synth` when set) with this config's sensor noise. The
+    /// The camera (or `synth` when set, with `camera` and `mount` replacing
+    /// its own when set) with this config's sensor noise. The
     /// presets: 1:10 → `SynthConfig::f1tenth_default`; full size on a lane
     /// narrower than 1.5 m (the monosim track) → `SynthConfig::monosim`, the
     /// original authors' camera; other full-size roads → `SynthConfig::full_size_default`.
@@ -106,6 +125,12 @@ impl CameraConfig {
                 _ => SynthConfig::full_size_default(),
             });
         s.sensor_noise_std = self.sensor_noise_std;
+        if let Some(c) = self.camera {
+            s.camera = c;
+        }
+        if let Some(m) = self.mount {
+            s.mount = m;
+        }
         s
     }
 
@@ -219,8 +244,16 @@ impl PerceptionConfig {
                         )));
                     }
                 }
+                nonneg("camera odometry_noise speed fraction", c.odometry_noise.0)?;
+                nonneg("camera odometry_noise yaw rate", c.odometry_noise.1)?;
                 if let Some(s) = &c.synth {
                     s.validate()?;
+                }
+                if let Some(cam) = &c.camera {
+                    cam.validate()?;
+                }
+                if let Some(m) = &c.mount {
+                    m.validate()?;
                 }
                 if let Some(p) = &c.pipeline {
                     p.validate()?;
@@ -228,5 +261,143 @@ impl PerceptionConfig {
             }
         }
         Ok(())
+    }
+}
+
+/// The odometry (rear axle) that takes pose `p0` to `p1` (world `[x, y,
+/// yaw]`) in `dt` s along a constant-speed, constant-yaw-rate arc: the
+/// exact inverse of [`Odometry::displacement`].
+pub fn odometry_between(p0: [f64; 3], p1: [f64; 3], dt: f64) -> Odometry {
+    let (sn, cs) = p0[2].sin_cos();
+    let (dx, dy) = (p1[0] - p0[0], p1[1] - p0[1]);
+    let d = [cs * dx + sn * dy, -sn * dx + cs * dy];
+    let a = (p1[2] - p0[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    let sinc = |z: f64| {
+        if z.abs() < 1e-4 {
+            1.0 - z * z / 6.0
+        } else {
+            z.sin() / z
+        }
+    };
+    let ca = dt * sinc(a);
+    let cb = dt * 0.5 * a * sinc(0.5 * a).powi(2);
+    let det = ca * ca + cb * cb;
+    if !(dt > 0.0 && det > 0.0) {
+        return Odometry::new(0.0, 0.0, dt.max(0.0));
+    }
+    Odometry {
+        speed_mps: (ca * d[0] + cb * d[1]) / det,
+        yaw_rate_rps: a / dt,
+        dt_s: dt,
+        lateral_speed_mps: (-cb * d[0] + ca * d[1]) / det,
+    }
+}
+
+/// One processed camera frame.
+#[derive(Debug, Clone)]
+pub(crate) struct Detection {
+    /// The estimate (vehicle frame at the rear axle of `pose`).
+    pub estimate: LaneEstimate,
+    /// The rear-axle pose the frame was taken from (world).
+    pub pose: [f64; 3],
+    /// Wall-clock time of the detection, µs.
+    pub time_us: f64,
+}
+
+/// State of the camera perception between control periods: the synthetic
+/// camera, the pipeline, and the odometry since the last processed frame.
+pub(crate) struct CameraState {
+    cam: SynthCamera,
+    pipe: LanePipeline,
+    frame: RgbImage,
+    pub period: f64,
+    pub next_frame_t: f64,
+    pub latency: f64,
+    pub drop_p: f64,
+    pub range: (f64, f64),
+    pub samples: Vec<[f64; 4]>,
+    last: Option<(f64, [f64; 3])>,
+    odo_noise: (f64, f64),
+}
+
+impl CameraState {
+    /// The camera and pipeline of `c` for `scenario` (renderer seeded with `seed`).
+    pub fn new(c: &CameraConfig, scenario: &Scenario, seed: u64) -> Result<Self, TestbedError> {
+        let lw = scenario.road.lane_width;
+        let mut synth = c.synth_for(scenario.scale, lw);
+        synth.seed = seed;
+        let ground = scenario.road()?.ground()?;
+        let cam = SynthCamera::new(synth, ground)?;
+        let pipe = LanePipeline::new(c.pipeline_for(scenario.scale, lw))?;
+        let frame = RgbImage::new(cam.width(), cam.height());
+        let range = c.reference_range_m.unwrap_or((-0.5 * lw, 6.0 * lw));
+        Ok(Self {
+            cam,
+            pipe,
+            frame,
+            period: 1.0 / c.rate_hz,
+            next_frame_t: 0.0,
+            latency: c.latency_s,
+            drop_p: c.drop_probability,
+            range,
+            samples: vec![[0.0; 4]; c.reference_points],
+            last: None,
+            odo_noise: c.odometry_noise,
+        })
+    }
+
+    /// Renders the frame seen from the rear-axle pose `p_ra` at time `t` and
+    /// detects the lane with the odometry since the last processed frame
+    /// (noisy as configured; the first frame gets the speed `v` only).
+    pub fn detect(
+        &mut self,
+        t: f64,
+        p_ra: [f64; 3],
+        v: f64,
+        rng: &mut impl Rng,
+    ) -> Result<Detection, TestbedError> {
+        self.cam.render_into(p_ra, &mut self.frame)?;
+        let odo = self.last.map(|(t0, p0)| {
+            let mut o = odometry_between(p0, p_ra, (t - t0).max(1e-6));
+            let (sv, sr) = self.odo_noise;
+            if let Ok(n) = Normal::new(0.0, 1.0) {
+                o.speed_mps *= 1.0 + sv * n.sample(rng);
+                o.yaw_rate_rps += sr * n.sample(rng);
+            }
+            o
+        });
+        self.last = Some((t, p_ra));
+        let t0 = std::time::Instant::now();
+        let est = match odo {
+            Some(o) => self.pipe.process(&self.frame, o)?,
+            None => self.pipe.process(&self.frame, v)?,
+        };
+        Ok(Detection {
+            estimate: est.clone(),
+            pose: p_ra,
+            time_us: t0.elapsed().as_secs_f64() * 1e6,
+        })
+    }
+
+    /// The detection's centre line in the world: `out` is cleared and, unless
+    /// lost, filled with the samples over [`CameraConfig::reference_range_m`].
+    pub fn world_points(&mut self, det: &Detection, out: &mut Vec<[f64; 2]>) {
+        out.clear();
+        if det.estimate.status == LaneStatus::Lost {
+            return;
+        }
+        let n = self.samples.len();
+        let dx = (self.range.1 - self.range.0) / (n - 1) as f64;
+        let m = det
+            .estimate
+            .sample_center(self.range.0, dx, &mut self.samples);
+        let p = det.pose;
+        let (sn, cn) = p[2].sin_cos();
+        out.extend(
+            self.samples[..m]
+                .iter()
+                .map(|q| [p[0] + cn * q[0] - sn * q[1], p[1] + sn * q[0] + cn * q[1]]),
+        );
     }
 }

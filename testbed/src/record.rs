@@ -19,6 +19,9 @@ pub enum LaneState {
     Ok,
     /// One line detected, the other inferred from the lane width.
     OneSide,
+    /// No line measured this frame: the tracker's motion-model prediction
+    /// (its covariance still within the lost bound) is the reference.
+    Predicted,
     /// No lane found; the controller keeps the last reference.
     Lost,
     /// No new frame this period (between frames, dropped or still in flight);
@@ -27,12 +30,13 @@ pub enum LaneState {
 }
 
 impl LaneState {
-    /// Lower-case name used in CSV files (`truth`, `ok`, `one-side`, `lost`, `no-frame`).
+    /// Lower-case name used in CSV files (`truth`, `ok`, `one-side`, `predicted`, `lost`, `no-frame`).
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Truth => "truth",
             Self::Ok => "ok",
             Self::OneSide => "one-side",
+            Self::Predicted => "predicted",
             Self::Lost => "lost",
             Self::NoFrame => "no-frame",
         }
@@ -77,6 +81,31 @@ pub struct TimeSeries {
     /// Wall-clock time of lane detection on the frame processed in this
     /// period, µs; NaN when no frame was processed (truth perception, between frames).
     pub perception_time_us: Vec<f64>,
+    /// Status of the frame processed in this period (`NoFrame` when none).
+    /// Unlike [`Self::lane`] it is not delayed by the latency. The `frame_*`
+    /// columns are the perception's accuracy record; they are kept in
+    /// memory only (not in the CSV or JSON output).
+    #[serde(skip)]
+    pub frame_status: Vec<LaneState>,
+    /// The processed frame's lateral offset at the REAR AXLE of the pose it
+    /// was taken from, m (left +; NaN when no frame or lost).
+    #[serde(skip)]
+    pub frame_e_y: Vec<f64>,
+    /// Its standard deviation from the tracker's covariance, m (NaN without).
+    #[serde(skip)]
+    pub frame_e_y_std: Vec<f64>,
+    /// The processed frame's heading error (car minus lane) at the rear axle, rad.
+    #[serde(skip)]
+    pub frame_e_psi: Vec<f64>,
+    /// Its standard deviation, rad.
+    #[serde(skip)]
+    pub frame_e_psi_std: Vec<f64>,
+    /// True lateral offset of the rear axle of that pose from the centre line, m.
+    #[serde(skip)]
+    pub frame_true_e_y: Vec<f64>,
+    /// True heading error at that pose, rad.
+    #[serde(skip)]
+    pub frame_true_e_psi: Vec<f64>,
 }
 
 impl TimeSeries {
@@ -107,11 +136,63 @@ impl TimeSeries {
             &mut self.e_y_perceived,
             &mut self.step_time_us,
             &mut self.perception_time_us,
+            &mut self.frame_e_y,
+            &mut self.frame_e_y_std,
+            &mut self.frame_e_psi,
+            &mut self.frame_e_psi_std,
+            &mut self.frame_true_e_y,
+            &mut self.frame_true_e_psi,
         ] {
             c.reserve(n);
         }
         self.lane.reserve(n);
+        self.frame_status.reserve(n);
         self.solve_status.reserve(n);
+    }
+}
+
+impl TimeSeries {
+    /// Appends the frame columns of one period: the processed frame's
+    /// detection with the true rear-axle errors of its pose, or none.
+    pub(crate) fn push_frame(
+        &mut self,
+        frame: Option<(
+            &crate::perception::Detection,
+            Option<vehicle_models::path::FrenetPose>,
+        )>,
+    ) {
+        let nan = f64::NAN;
+        let Some((d, truth)) = frame else {
+            self.frame_status.push(LaneState::NoFrame);
+            for c in [
+                &mut self.frame_e_y,
+                &mut self.frame_e_y_std,
+                &mut self.frame_e_psi,
+                &mut self.frame_e_psi_std,
+                &mut self.frame_true_e_y,
+                &mut self.frame_true_e_psi,
+            ] {
+                c.push(nan);
+            }
+            return;
+        };
+        let e = &d.estimate;
+        let (status, seen) = match e.status {
+            lanekit::search::LaneStatus::Ok => (LaneState::Ok, true),
+            lanekit::search::LaneStatus::OneSide => (LaneState::OneSide, true),
+            lanekit::search::LaneStatus::Predicted => (LaneState::Predicted, true),
+            lanekit::search::LaneStatus::Lost => (LaneState::Lost, false),
+        };
+        let (se, sp) = e.offset_heading_std().unwrap_or((nan, nan));
+        self.frame_status.push(status);
+        self.frame_e_y
+            .push(if seen { e.lateral_offset } else { nan });
+        self.frame_e_y_std.push(if seen { se } else { nan });
+        self.frame_e_psi
+            .push(if seen { e.heading_error } else { nan });
+        self.frame_e_psi_std.push(if seen { sp } else { nan });
+        self.frame_true_e_y.push(truth.map_or(nan, |t| t.e_y));
+        self.frame_true_e_psi.push(truth.map_or(nan, |t| t.e_psi));
     }
 }
 

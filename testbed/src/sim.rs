@@ -31,10 +31,7 @@
 use std::collections::VecDeque;
 use std::time::Instant;
 
-use image::RgbImage;
-use lanekit::pipeline::LanePipeline;
 use lanekit::search::LaneStatus;
-use lanekit::synth::SynthCamera;
 use mpc_core::{Command, Controller, VehicleState};
 use nalgebra::SVector;
 use rand::rngs::StdRng;
@@ -47,7 +44,7 @@ use vehicle_models::models::SingleTrack;
 use vehicle_models::Path;
 
 use crate::controllers::{self, ControllerKind};
-use crate::perception::{CameraConfig, PerceptionConfig, TruthConfig};
+use crate::perception::{CameraState, Detection, PerceptionConfig, TruthConfig};
 use crate::record::{LaneState, Run, TimeSeries};
 use crate::scenario::Scenario;
 use crate::TestbedError;
@@ -89,6 +86,9 @@ pub struct SimConfig {
     pub steer_time_constant_s: f64,
     /// Pure delay of the steering command, s (≥ 0; rounded to plant steps).
     pub steer_delay_s: f64,
+    /// The car (plant and controller model); `None` = the scenario's
+    /// ([`Scenario::vehicle`]).
+    pub vehicle: Option<vehicle_models::VehicleParams>,
 }
 
 impl Default for SimConfig {
@@ -110,6 +110,7 @@ impl Default for SimConfig {
             end_margin_lane_widths: 6.0,
             steer_time_constant_s: 0.08,
             steer_delay_s: 0.02,
+            vehicle: None,
         }
     }
 }
@@ -158,6 +159,9 @@ impl SimConfig {
                 )));
             }
         }
+        if let Some(v) = &self.vehicle {
+            v.validate()?;
+        }
         self.perception.validate()
     }
 
@@ -204,6 +208,11 @@ impl SimConfig {
         Ok(())
     }
 
+    /// The car of a run of `scenario`: [`Self::vehicle`] or the scenario's.
+    pub fn vehicle_for(&self, scenario: &Scenario) -> vehicle_models::VehicleParams {
+        self.vehicle.unwrap_or_else(|| scenario.vehicle())
+    }
+
     /// The nominal speed of a run of `scenario` with this config, m/s.
     pub fn nominal_speed(&self, scenario: &Scenario) -> f64 {
         self.speed.unwrap_or_else(|| scenario.speed.nominal())
@@ -225,54 +234,15 @@ pub fn run(
     cfg: &SimConfig,
 ) -> Result<Run, TestbedError> {
     let v_nom = cfg.nominal_speed(scenario);
-    let mut ctrl = controllers::build(kind, &scenario.vehicle(), v_nom, 1.0 / cfg.control_rate_hz)?;
+    let mut ctrl = controllers::build(
+        kind,
+        &cfg.vehicle_for(scenario),
+        v_nom,
+        1.0 / cfg.control_rate_hz,
+    )?;
     let mut r = run_with(scenario, ctrl.as_mut(), cfg)?;
     r.controller = kind.name().to_string();
     Ok(r)
-}
-
-/// State of the camera perception between control periods.
-struct Camera {
-    cam: SynthCamera,
-    pipe: LanePipeline,
-    frame: RgbImage,
-    period: f64,
-    next_frame_t: f64,
-    latency: f64,
-    drop_p: f64,
-    range: (f64, f64),
-    samples: Vec<[f64; 4]>,
-    /// Detections waiting for their latency: (time they reach the controller, status, world points).
-    pending: VecDeque<(f64, LaneStatus, Vec<[f64; 2]>)>,
-    /// Recycled point buffers.
-    spare: Vec<Vec<[f64; 2]>>,
-}
-
-impl Camera {
-    fn new(c: &CameraConfig, scenario: &Scenario, seed: u64) -> Result<Self, TestbedError> {
-        let lw = scenario.road.lane_width;
-        let mut synth = c.synth_for(scenario.scale, lw);
-        synth.seed = seed;
-        let ground = scenario.road()?.ground()?;
-        let cam = SynthCamera::new(synth, ground)?;
-        let pipe = LanePipeline::new(c.pipeline_for(scenario.scale, lw))?;
-        let frame = RgbImage::new(cam.width(), cam.height());
-        let range = c.reference_range_m.unwrap_or((-0.5 * lw, 6.0 * lw));
-        let n = c.reference_points;
-        Ok(Self {
-            cam,
-            pipe,
-            frame,
-            period: 1.0 / c.rate_hz,
-            next_frame_t: 0.0,
-            latency: c.latency_s,
-            drop_p: c.drop_probability,
-            range,
-            samples: vec![[0.0; 4]; n],
-            pending: VecDeque::with_capacity(8),
-            spare: (0..8).map(|_| Vec::with_capacity(n)).collect(),
-        })
-    }
 }
 
 /// Rear-axle pose `[x, y, yaw]` of a CoG state with rear distance `l_r`.
@@ -305,7 +275,7 @@ pub fn run_with(
 ) -> Result<Run, TestbedError> {
     cfg.validate_for(scenario)?;
     scenario.validate()?;
-    let params = scenario.vehicle();
+    let params = cfg.vehicle_for(scenario);
     let plant = SingleTrack::try_new(params)?;
     let path = scenario.path()?;
     let lw = scenario.road.lane_width;
@@ -341,7 +311,7 @@ pub fn run_with(
         PerceptionConfig::Camera(_) => None,
     };
     let mut camera = match &cfg.perception {
-        PerceptionConfig::Camera(c) => Some(Camera::new(c, scenario, cfg.seed)?),
+        PerceptionConfig::Camera(c) => Some(CameraState::new(c, scenario, cfg.seed)?),
         PerceptionConfig::Truth(_) => None,
     };
     let normal = |sd: f64| Normal::new(0.0, sd.max(0.0)).ok();
@@ -352,6 +322,11 @@ pub fn run_with(
     let mut history: VecDeque<SVector<f64, 7>> = VecDeque::with_capacity(delay_steps + 1);
     // The camera's reference path (world frame), once a detection arrived.
     let mut cam_path: Option<Path> = None;
+    // Detections waiting for their latency: (time they reach the controller,
+    // status, world points), and recycled point buffers.
+    let n_ref = camera.as_ref().map_or(0, |c| c.samples.len());
+    let mut pending: VecDeque<(f64, LaneStatus, Vec<[f64; 2]>)> = VecDeque::with_capacity(8);
+    let mut spare: Vec<Vec<[f64; 2]>> = (0..8).map(|_| Vec::with_capacity(n_ref)).collect();
 
     let mut ts = TimeSeries::default();
     ts.reserve(n_steps + 1);
@@ -369,6 +344,7 @@ pub fn run_with(
         // Perception.
         let mut lane = LaneState::Truth;
         let mut perception_us = f64::NAN;
+        let mut frame: Option<Detection> = None;
         let state_true = VehicleState::from_single_track(&x);
         let mut state = state_true;
         let path_for_ctrl: Option<&Path> = if let Some(cam) = camera.as_mut() {
@@ -378,34 +354,22 @@ pub fn run_with(
                 let dropped = cam.drop_p > 0.0 && rng.random::<f64>() < cam.drop_p;
                 if !dropped {
                     let p_ra = rear_axle_pose(&x, params.l_r);
-                    cam.cam.render_into(p_ra, &mut cam.frame)?;
-                    let t0 = Instant::now();
-                    let est = cam.pipe.process(&cam.frame, state_true.v)?;
-                    perception_us = t0.elapsed().as_secs_f64() * 1e6;
-                    let mut pts = cam.spare.pop().unwrap_or_default();
-                    pts.clear();
-                    if est.status != LaneStatus::Lost {
-                        let n = cam.samples.len();
-                        let dx = (cam.range.1 - cam.range.0) / (n - 1) as f64;
-                        let m = est.sample_center(cam.range.0, dx, &mut cam.samples);
-                        let (sn, cn) = p_ra[2].sin_cos();
-                        pts.extend(cam.samples[..m].iter().map(|q| {
-                            [
-                                p_ra[0] + cn * q[0] - sn * q[1],
-                                p_ra[1] + sn * q[0] + cn * q[1],
-                            ]
-                        }));
-                    }
-                    cam.pending.push_back((t + cam.latency, est.status, pts));
+                    let det = cam.detect(t, p_ra, state_true.v, &mut rng)?;
+                    perception_us = det.time_us;
+                    frame = Some(det.clone());
+                    let mut pts = spare.pop().unwrap_or_default();
+                    cam.world_points(&det, &mut pts);
+                    pending.push_back((t + cam.latency, det.estimate.status, pts));
                 }
             }
-            while cam.pending.front().is_some_and(|p| p.0 <= t + 1e-9) {
-                let Some((_, status, pts)) = cam.pending.pop_front() else {
+            while pending.front().is_some_and(|p| p.0 <= t + 1e-9) {
+                let Some((_, status, pts)) = pending.pop_front() else {
                     break;
                 };
                 lane = match status {
                     LaneStatus::Ok => LaneState::Ok,
                     LaneStatus::OneSide => LaneState::OneSide,
+                    LaneStatus::Predicted => LaneState::Predicted,
                     LaneStatus::Lost => LaneState::Lost,
                 };
                 if pts.len() >= 4 && pts.iter().flatten().all(|v| v.is_finite()) {
@@ -418,7 +382,7 @@ pub fn run_with(
                         None => cam_path = Path::from_waypoints(&pts, false).ok(),
                     }
                 }
-                cam.spare.push(pts);
+                spare.push(pts);
             }
             cam_path.as_ref()
         } else {
@@ -477,6 +441,12 @@ pub fn run_with(
             f64::NAN
         });
         ts.perception_time_us.push(perception_us);
+        ts.push_frame(frame.as_ref().map(|d| {
+            let truth = path
+                .project(d.pose[0], d.pose[1], d.pose[2], Some(pose.s - params.l_r))
+                .ok();
+            (d, truth)
+        }));
         if abort_reason.is_some() {
             break;
         }

@@ -29,6 +29,7 @@ fn run_with(t: &[f64], e_y: &[f64], yaw_rate: &[f64], steer_cmd: &[f64]) -> Run 
         solve_status: vec!["Solved".into(); n],
         step_time_us: vec![10.0; n],
         perception_time_us: vec![f64::NAN; n],
+        ..TimeSeries::default()
     };
     Run {
         scenario: "hand".into(),
