@@ -11,7 +11,8 @@
 //! - [`report`]: markdown, JSON and CSV output;
 //! - [`plot`]: PNG figures;
 //! - [`experiment`]: compare, sweep and the seed experiment;
-//! - [`tune`]: the tuning procedure all controllers share.
+//! - [`tune`]: the tuning procedure all controllers share;
+//! - [`vehicle_spec`]: the car of a scenario file (a preset, or a preset with overrides).
 
 pub mod controllers;
 mod error;
@@ -24,5 +25,6 @@ pub mod report;
 pub mod scenario;
 pub mod sim;
 pub mod tune;
+pub mod vehicle_spec;
 
 pub use error::TestbedError;

@@ -112,6 +112,8 @@ use lanekit::synth::{LineStyle, MarkingColor, Road, RoadStyle};
 use serde::{Deserialize, Serialize};
 use vehicle_models::{Path, VehicleParams};
 
+use crate::vehicle_spec::VehicleSpec;
+
 use crate::TestbedError;
 
 /// Which car a scenario is built for.
@@ -227,6 +229,11 @@ pub struct Scenario {
     /// it (the ISO 3888-1 gate widths; its painted lane is wider).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lane_width_profile: Option<Vec<(f64, f64)>>,
+    /// The car: a preset name or a preset with overridden parameters
+    /// ([`crate::vehicle_spec`]); `None` = the scale's preset
+    /// ([`Scenario::vehicle`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<VehicleSpec>,
 }
 
 /// Per-scale constants of the built-in roads.
@@ -468,8 +475,14 @@ impl Scenario {
         Ok(Road::from_path(&pts, &self.road)?)
     }
 
-    /// The plant parameters of the scenario's car.
+    /// The plant parameters of the scenario's car: [`Scenario::vehicle`]'s
+    /// spec when given and valid, else the scale's preset
+    /// (`VehicleParams::f1tenth` at 1:10, `VehicleParams::ford_escort` full
+    /// size). [`Scenario::validate`] rejects an invalid spec.
     pub fn vehicle(&self) -> VehicleParams {
+        if let Some(p) = self.vehicle.as_ref().and_then(|v| v.params().ok()) {
+            return p;
+        }
         match self.scale {
             Scale::Tenth => VehicleParams::f1tenth(),
             Scale::Full => VehicleParams::ford_escort(),
@@ -500,6 +513,10 @@ impl Scenario {
     /// roads), a valid lane width profile and road style.
     pub fn validate(&self) -> Result<(), TestbedError> {
         let name = &self.name;
+        if let Some(v) = &self.vehicle {
+            v.params()
+                .map_err(|e| TestbedError::config(format!("scenario {name}: {e}")))?;
+        }
         let need = if self.closed { 3 } else { 2 };
         if self.centerline.len() < need {
             return Err(TestbedError::config(format!(
@@ -651,6 +668,7 @@ impl Scenario {
             duration_s,
             initial,
             lane_width_profile: None,
+            vehicle: None,
         }
     }
 
@@ -1077,6 +1095,7 @@ impl Scenario {
                 v: None,
             },
             lane_width_profile: None,
+            vehicle: None,
         }
     }
 
@@ -1233,6 +1252,10 @@ pub struct BuiltinSpec {
     /// Replaces fields of the initial state.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<InitialSpec>,
+    /// The car ([`crate::vehicle_spec`]): a preset name or a preset with
+    /// overridden parameters; `None` = the scale's preset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<VehicleSpec>,
 }
 
 impl BuiltinSpec {
@@ -1258,6 +1281,7 @@ impl BuiltinSpec {
         if let Some(d) = self.duration_s {
             sc.duration_s = d;
         }
+        sc.vehicle = self.vehicle.clone();
         sc.validate()?;
         Ok(sc)
     }
@@ -1331,6 +1355,10 @@ pub struct RoadSpec {
     /// Initial state fields.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<InitialSpec>,
+    /// The car ([`crate::vehicle_spec`]): a preset name or a preset with
+    /// overridden parameters; `None` = the scale's preset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<VehicleSpec>,
 }
 
 fn default_road_name() -> String {
@@ -1466,6 +1494,7 @@ impl RoadSpec {
             duration_s,
             initial,
             lane_width_profile: None,
+            vehicle: self.vehicle.clone(),
         };
         sc.validate()?;
         sc.road()?;
