@@ -42,10 +42,10 @@ use crate::filter::{gaussian_blur_into, FilterScratch, ThresholdConfig};
 use crate::fused::{suppress_border_runs, Fused};
 use crate::geometry::{perspective_transform, BirdsEyeGrid};
 use crate::search::{
-    LaneEstimate, LaneModel, LaneTracker, MetricMap, RoiConfig, Side, TrackerConfig, Window,
-    WindowConfig,
+    LaneEstimate, LaneModel, MetricMap, RoiConfig, Side, TrackerConfig, Window, WindowConfig,
 };
 use crate::synth::SynthConfig;
+use crate::tracker::{FilterConfig, Motion, Tracker};
 use crate::warp::{BirdsEye, GeometryChain, RemapTable};
 use crate::{ChannelOrder, LaneError};
 
@@ -196,6 +196,7 @@ impl PipelineConfig {
                 max_width_variation: 0.25,
                 max_curvature: 2.0,
                 max_line_width_px: 20.0,
+                filter: FilterConfig::for_lane_width(0.8),
                 ..TrackerConfig::default()
             },
             poly_degree: 2,
@@ -245,6 +246,7 @@ impl PipelineConfig {
             lane_width_max: 5.0,
             max_width_variation: 0.8,
             max_curvature: 0.2,
+            filter: FilterConfig::for_lane_width(3.6),
             ..p.tracker
         };
         p
@@ -313,6 +315,7 @@ impl PipelineConfig {
                 lane_width_max: 1.5,
                 max_width_variation: 0.3,
                 max_curvature: 2.0,
+                filter: FilterConfig::for_lane_width(1.0),
                 ..TrackerConfig::default()
             },
             poly_degree: 2,
@@ -518,7 +521,7 @@ pub struct LanePipeline {
     channel: GrayImage,
     /// Buffers of the fused per-frame image stage.
     fused: Fused,
-    tracker: LaneTracker,
+    tracker: Tracker,
     row_top: u32,
     speed: f64,
 }
@@ -535,7 +538,7 @@ impl LanePipeline {
             return Err(LaneError::InvalidConfig("bird's-eye image is empty".into()));
         }
         let map = cfg.metric_map(w, h)?;
-        let tracker = LaneTracker::new(cfg.tracker, cfg.windows, cfg.poly_degree)?;
+        let mut tracker = Tracker::new(cfg.tracker, cfg.windows, cfg.poly_degree)?;
         // Where the bird's-eye image sees the camera frame, shrunk by the
         // blur and opening radii plus one pixel (see `suppress_border_runs`).
         let white = RgbImage::from_pixel(cfg.input_width, cfg.input_height, Rgb([255, 255, 255]));
@@ -550,6 +553,7 @@ impl LanePipeline {
         });
         let k = 2 * (cfg.threshold.blur_ksize / 2 + cfg.threshold.open_ksize / 2 + 1) + 1;
         let valid = crate::filter::erode(&seen_mask, k)?;
+        tracker.set_valid_mask(valid.clone());
         let fused = Fused::new(w, h, &valid);
         let mut p = Self {
             cfg,
@@ -590,10 +594,15 @@ impl LanePipeline {
         Ok(p)
     }
 
-    /// Processes one frame at the longitudinal speed `speed_mps` (m/s; sets
-    /// the region of interest). Errors: a frame of another size than
-    /// configured → `BadImage`; a non-finite speed → `InvalidConfig`. A lane
-    /// that cannot be found is reported in the estimate's status, not as an error.
+    /// Processes one frame. `motion` is how the car moved since the previous
+    /// frame: a longitudinal speed alone (`f64`, m/s) or measured
+    /// [`crate::tracker::Odometry`] of the rear axle (speed, yaw rate, dt),
+    /// which the tracker's motion model uses to predict the lane
+    /// ([`crate::tracker`]); its speed sets the region of interest. The
+    /// estimate refers to the rear axle (the vehicle origin). Errors: a
+    /// frame of another size than configured → `BadImage`; a non-finite
+    /// speed or invalid odometry → `InvalidConfig`. A lane that cannot be
+    /// found is reported in the estimate's status, not as an error.
     ///
     /// The frame may own its pixels ([`RgbImage`]) or borrow them
     /// (`ImageBuffer<Rgb<u8>, &[u8]>` over a foreign buffer, e.g. a numpy
@@ -601,12 +610,13 @@ impl LanePipeline {
     pub fn process<C>(
         &mut self,
         frame: &ImageBuffer<Rgb<u8>, C>,
-        speed_mps: f64,
+        motion: impl Into<Motion>,
     ) -> Result<&LaneEstimate, LaneError>
     where
         C: Deref<Target = [u8]>,
     {
-        self.check_frame(frame.dimensions(), speed_mps)?;
+        let motion: Motion = motion.into();
+        self.check_frame(frame.dimensions(), &motion)?;
         let weighted = self.intensity_weighted();
         self.fused.run(
             &self.table,
@@ -619,7 +629,7 @@ impl LanePipeline {
             &mut self.intensity,
             &mut self.binary,
         )?;
-        self.track(speed_mps)
+        self.track(motion)
     }
 
     /// [`Self::process`] stage by stage with the public stage functions
@@ -629,12 +639,13 @@ impl LanePipeline {
     pub fn process_staged<C>(
         &mut self,
         frame: &ImageBuffer<Rgb<u8>, C>,
-        speed_mps: f64,
+        motion: impl Into<Motion>,
     ) -> Result<&LaneEstimate, LaneError>
     where
         C: Deref<Target = [u8]>,
     {
-        self.check_frame(frame.dimensions(), speed_mps)?;
+        let motion: Motion = motion.into();
+        self.check_frame(frame.dimensions(), &motion)?;
         self.table.remap_into(frame, &mut self.birds)?;
         self.cfg.threshold.apply_into(
             &self.birds,
@@ -644,16 +655,13 @@ impl LanePipeline {
         )?;
         suppress_border_runs(&mut self.binary, &self.valid);
         self.update_intensity()?;
-        self.track(speed_mps)
+        self.track(motion)
     }
 
-    /// The errors of [`Self::process`]: a non-finite speed, a frame of another size.
-    fn check_frame(&self, dims: (u32, u32), speed_mps: f64) -> Result<(), LaneError> {
-        if !speed_mps.is_finite() {
-            return Err(LaneError::InvalidConfig(format!(
-                "speed must be finite, got {speed_mps}"
-            )));
-        }
+    /// The errors of [`Self::process`]: invalid motion (a non-finite speed),
+    /// a frame of another size.
+    fn check_frame(&self, dims: (u32, u32), motion: &Motion) -> Result<(), LaneError> {
+        motion.validate()?;
         let expect = (self.cfg.input_width, self.cfg.input_height);
         if dims != expect {
             return Err(LaneError::BadImage(format!(
@@ -665,7 +673,8 @@ impl LanePipeline {
 
     /// Everything after the binary mask and the intensity image: region of
     /// interest, tracking.
-    fn track(&mut self, speed_mps: f64) -> Result<&LaneEstimate, LaneError> {
+    fn track(&mut self, motion: Motion) -> Result<&LaneEstimate, LaneError> {
+        let speed_mps = motion.speed();
         self.speed = speed_mps;
         self.row_top = self
             .cfg
@@ -674,7 +683,7 @@ impl LanePipeline {
         let weighted = self.intensity_weighted();
         let intensity = weighted.then_some((&self.intensity, self.cfg.threshold.threshold));
         self.tracker
-            .update_with_intensity(&self.binary, intensity, &self.map, self.row_top)
+            .update(&self.binary, intensity, &self.map, self.row_top, motion)
     }
 
     /// Whether the arc fit is weighted by intensity: the tracker asks for it,
@@ -757,8 +766,8 @@ impl LanePipeline {
         &self.tracker.sliding().windows
     }
 
-    /// The tracker (pixels used, method, sliding-window result).
-    pub fn tracker(&self) -> &LaneTracker {
+    /// The tracker (pixels used, method, sliding-window result, filter).
+    pub fn tracker(&self) -> &Tracker {
         &self.tracker
     }
 

@@ -13,7 +13,8 @@
 //! - [`experiment`]: compare, sweep and the seed experiment;
 //! - [`tune`]: the tuning procedure all controllers share;
 //! - [`roads`]: generated roads and the Monte-Carlo bench on them;
-//! - [`speed_plan`]: curvature- and friction-limited speed profiles.
+//! - [`speed_plan`]: curvature- and friction-limited speed profiles;
+//! - [`vehicle_spec`]: the car of a scenario file (a preset, or a preset with overrides).
 
 pub mod controllers;
 mod error;
@@ -28,6 +29,7 @@ pub mod scenario;
 pub mod sim;
 pub mod speed_plan;
 pub mod tune;
+pub mod vehicle_spec;
 
 pub use error::TestbedError;
 

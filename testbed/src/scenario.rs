@@ -119,6 +119,7 @@ use vehicle_models::{Path, VehicleParams};
 
 use crate::roads::CurvatureProfile;
 use crate::speed_plan::SpeedPlan;
+use crate::vehicle_spec::VehicleSpec;
 use crate::TestbedError;
 
 /// Which car a scenario is built for.
@@ -234,6 +235,11 @@ pub struct Scenario {
     /// it (the ISO 3888-1 gate widths; its painted lane is wider).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lane_width_profile: Option<Vec<(f64, f64)>>,
+    /// The car: a preset name or a preset with overridden parameters
+    /// ([`crate::vehicle_spec`]); `None` = the scale's preset
+    /// ([`Scenario::vehicle`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<VehicleSpec>,
 }
 
 /// Per-scale constants of the built-in roads.
@@ -478,8 +484,14 @@ impl Scenario {
         Ok(Road::from_path(&pts, &self.road)?)
     }
 
-    /// The plant parameters of the scenario's car.
+    /// The plant parameters of the scenario's car: [`Scenario::vehicle`]'s
+    /// spec when given and valid, else the scale's preset
+    /// (`VehicleParams::f1tenth` at 1:10, `VehicleParams::ford_escort` full
+    /// size). [`Scenario::validate`] rejects an invalid spec.
     pub fn vehicle(&self) -> VehicleParams {
+        if let Some(p) = self.vehicle.as_ref().and_then(|v| v.params().ok()) {
+            return p;
+        }
         match self.scale {
             Scale::Tenth => VehicleParams::f1tenth(),
             Scale::Full => VehicleParams::ford_escort(),
@@ -523,6 +535,10 @@ impl Scenario {
     /// roads), a valid lane width profile and road style.
     pub fn validate(&self) -> Result<(), TestbedError> {
         let name = &self.name;
+        if let Some(v) = &self.vehicle {
+            v.params()
+                .map_err(|e| TestbedError::config(format!("scenario {name}: {e}")))?;
+        }
         let need = if self.closed { 3 } else { 2 };
         if self.centerline.len() < need {
             return Err(TestbedError::config(format!(
@@ -674,6 +690,7 @@ impl Scenario {
             duration_s,
             initial,
             lane_width_profile: None,
+            vehicle: None,
         }
     }
 
@@ -1100,6 +1117,7 @@ impl Scenario {
                 v: None,
             },
             lane_width_profile: None,
+            vehicle: None,
         }
     }
 
@@ -1266,6 +1284,10 @@ pub struct BuiltinSpec {
     /// Replaces fields of the initial state.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<InitialSpec>,
+    /// The car ([`crate::vehicle_spec`]): a preset name or a preset with
+    /// overridden parameters; `None` = the scale's preset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<VehicleSpec>,
 }
 
 impl BuiltinSpec {
@@ -1291,6 +1313,7 @@ impl BuiltinSpec {
         if let Some(d) = self.duration_s {
             sc.duration_s = d;
         }
+        sc.vehicle = self.vehicle.clone();
         sc.validate()?;
         Ok(sc)
     }
@@ -1375,6 +1398,10 @@ pub struct RoadSpec {
     /// Initial state fields.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial: Option<InitialSpec>,
+    /// The car ([`crate::vehicle_spec`]): a preset name or a preset with
+    /// overridden parameters; `None` = the scale's preset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub vehicle: Option<VehicleSpec>,
 }
 
 fn default_road_name() -> String {
@@ -1515,6 +1542,7 @@ impl RoadSpec {
             duration_s: 1.0,
             initial,
             lane_width_profile: None,
+            vehicle: self.vehicle.clone(),
         };
         if let Some(spd) = &self.speed {
             sc.speed = spd.profile_on(&sc.path()?, &sc.vehicle())?;
