@@ -24,8 +24,6 @@
 //! - [`tracker`]: the lane tracker, an extended Kalman filter on a clothoid lane model
 //!   predicted from odometry (state at the rear axle, with its covariance);
 //! - [`pipeline`]: the configured per-frame chain and the [`search::LaneEstimate`] output;
-//! - [`setup`]: the pipeline for any camera: bird's-eye geometry from 4 point pairs or a
-//!   camera + mount + metric grid, and [`setup::birds_eye_from_straight_road`];
 //! - [`synth`]: a synthetic camera rendering flat roads (the ground truth of the tests);
 //! - [`calib`]: chessboard detection, intrinsic and extrinsic (mounting) calibration;
 //! - [`io`]: bounded, non-blocking reading of input files (images, camera_info YAML).
@@ -41,7 +39,6 @@ pub mod geometry;
 pub mod io;
 pub mod pipeline;
 pub mod search;
-pub mod setup;
 pub mod synth;
 pub mod tracker;
 pub mod warp;
