@@ -56,9 +56,15 @@ pub struct Input {
 
 fn config() -> impl Strategy<Value = MpcConfig> {
     let model = prop_oneof![
-        Just(PredictionModel::Dynamic),
+        float_in(0.01, 0.5).prop_map(|t| PredictionModel::Dynamic {
+            steer_time_constant: t
+        }),
         float_in(0.01, 0.5).prop_map(|t| PredictionModel::Kinematic {
             steer_time_constant: t
+        }),
+        (float_in(0.01, 0.5), float_in(0.01, 1.0)).prop_map(|(t, r)| PredictionModel::Auto {
+            steer_time_constant: t,
+            slip_ratio: r
         }),
     ];
     let disc = prop_oneof![

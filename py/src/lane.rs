@@ -1625,6 +1625,7 @@ fn status_name(s: LaneStatus) -> &'static str {
     match s {
         LaneStatus::Ok => "ok",
         LaneStatus::OneSide => "one_side",
+        LaneStatus::Predicted => "predicted",
         LaneStatus::Lost => "lost",
     }
 }

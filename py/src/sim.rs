@@ -138,6 +138,7 @@ impl PyScenario {
                 speed: None,
                 duration_s: None,
                 initial: None,
+                vehicle: None,
             });
             Ok(Self {
                 file: Some(file),
@@ -541,6 +542,7 @@ impl PySimConfig {
             end_margin_lane_widths: self.end_margin_lane_widths,
             steer_time_constant_s: self.steer_time_constant_s,
             steer_delay_s: self.steer_delay_s,
+            vehicle: None,
         };
         cfg.validate().map_err(input_fail)?;
         if let PerceptionConfig::Truth(_) = cfg.perception {

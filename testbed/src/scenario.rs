@@ -1433,6 +1433,7 @@ impl Default for RoadSpec {
             speed: None,
             duration_s: None,
             initial: None,
+            vehicle: None,
         }
     }
 }
