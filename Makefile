@@ -4,8 +4,9 @@
 PYTHON ?= python3
 VENV   := .venv
 VPY    := $(VENV)/bin/python
+FUZZ_CASES ?= 1000000
 
-.PHONY: help test fmt fmt-check clippy cargo-test py-test venv bench bench-py bench-json run fixtures package-check
+.PHONY: help test fmt fmt-check clippy cargo-test py-test venv bench bench-py bench-json run fixtures package-check fuzz
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*## "}; {printf "  make %-11s %s\n", $$1, $$2}'
@@ -47,6 +48,10 @@ bench-json: venv ## bench.json at the root: every side-by-side figure of one run
 
 bench: ## criterion benchmarks (cargo bench -p benches)
 	cargo bench -p benches
+
+fuzz: venv ## fuzz every parser and the MPC step (Rust) and drive.py's MAVLink handling (Python), FUZZ_CASES inputs per target (default 10^6; hours)
+	cargo run --profile fuzz -p lanempc-fuzz -- --cases $(FUZZ_CASES)
+	$(VPY) fuzz/python/fuzz_mavlink.py --examples $(FUZZ_CASES)
 
 run: ## the main job: the seed experiment
 	cargo run --release -p testbed
