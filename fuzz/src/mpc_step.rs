@@ -9,8 +9,8 @@
 use std::cell::RefCell;
 
 use mpc_core::mpc::{
-    Discretization, Formulation, LaneBounds, LateralMpc, MpcConfig, MpcWeights, PredictionModel,
-    MAX_HORIZON,
+    Discretization, Formulation, LaneBounds, LateralMpc, MpcConfig, MpcWeights, ObserverConfig,
+    PredictionModel, SpeedPrediction, MAX_HORIZON,
 };
 use mpc_core::{Controller, VehicleState};
 use proptest::collection::vec;
@@ -62,10 +62,18 @@ fn config() -> impl Strategy<Value = MpcConfig> {
         float_in(0.01, 0.5).prop_map(|t| PredictionModel::Kinematic {
             steer_time_constant: t
         }),
-        (float_in(0.01, 0.5), float_in(0.01, 1.0)).prop_map(|(t, r)| PredictionModel::Auto {
+        (float_in(0.01, 0.5), float_in(0.01, 2.0)).prop_map(|(t, r)| PredictionModel::Auto {
             steer_time_constant: t,
             slip_ratio: r
         }),
+    ];
+    let observer = proptest::option::weighted(
+        0.7,
+        float_in(0.01, 5.0).prop_map(|t| ObserverConfig { time_constant: t }),
+    );
+    let speed_prediction = prop_oneof![
+        Just(SpeedPrediction::Tracker),
+        Just(SpeedPrediction::Measured)
     ];
     let disc = prop_oneof![
         (float_in(0.01, 0.3), float_in(0.0, 5.0)).prop_map(|(dt, m)| Discretization::Time {
@@ -117,7 +125,13 @@ fn config() -> impl Strategy<Value = MpcConfig> {
             0u32..60,
             any::<bool>(),
         ),
-        (any::<bool>(), float_in(0.0, 10.0), float_in(0.05, 1.0)),
+        (
+            any::<bool>(),
+            float_in(0.0, 10.0),
+            float_in(0.05, 1.0),
+            observer,
+            speed_prediction,
+        ),
     )
         .prop_map(|(a, b, c, d)| {
             let (model, discretization, horizon, sparse, blocks) = a;
@@ -158,6 +172,8 @@ fn config() -> impl Strategy<Value = MpcConfig> {
                 },
                 v_ref: d.1,
                 v_min_model: d.2,
+                observer: d.3,
+                speed_prediction: d.4,
                 ..MpcConfig::default()
             }
         })

@@ -404,7 +404,7 @@ fn bad_arguments_fail_with_a_helpful_message() {
         1,
         &["duration"],
     );
-    fails(&["list", "--jobs", "0"], 1, &["--jobs"]);
+    fails(&["list", "--jobs", "0"], 2, &["--jobs", "1..="]);
     fails(
         &[
             "sweep",
