@@ -247,6 +247,7 @@ pub fn pool(parts: &[&ControllerSummary]) -> Result<ControllerSummary, TestbedEr
         duration_s: parts.iter().map(|p| p.duration_s).sum(),
         samples: parts.iter().map(|p| p.samples).sum(),
         lane_lost_periods: parts.iter().map(|p| p.lane_lost_periods).sum(),
+        safe_stop: None,
         abort_reason: None,
     })
 }

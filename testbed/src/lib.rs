@@ -6,6 +6,7 @@
 //! - [`controllers`]: the controllers by name, with their tuning;
 //! - [`perception`]: ground truth (with noise and latency) or the camera in the loop;
 //! - [`sim`]: the closed loop (CommonRoad single-track plant, actuators);
+//! - [`faults`]: fault injection (camera, servo) and the controlled safe stop;
 //! - [`record`]: the recorded time series;
 //! - [`metrics`]: lateral RMSE, yaw-rate smoothness and the rest of the summary;
 //! - [`report`]: markdown, JSON and CSV output;
@@ -19,6 +20,7 @@
 pub mod controllers;
 mod error;
 pub mod experiment;
+pub mod faults;
 pub mod metrics;
 pub mod perception;
 pub mod plot;

@@ -298,6 +298,22 @@ struct SimArgs {
     /// Scale of the built-in scenarios.
     #[arg(long, value_enum, default_value_t = ScaleArg::Tenth)]
     scale: ScaleArg,
+
+    /// Inject a fault (repeatable; seconds): freeze:START:DURATION,
+    /// blackout:START:DURATION, drop-burst:START:PERIOD:FRAMES,
+    /// latency:START:DURATION:EXTRA, servo-stuck:START, servo-left:START,
+    /// servo-right:START. Camera faults need camera perception.
+    #[arg(long = "fault", value_name = "SPEC")]
+    faults: Vec<String>,
+
+    /// Disable the safe stop (by default the car is stopped along the last
+    /// trusted path when the lane is lost too long or the servo fails).
+    #[arg(long)]
+    no_safe_stop: bool,
+
+    /// Stop when no usable lane detection arrived for this long, s (> 0).
+    #[arg(long, value_name = "S", default_value_t = testbed::faults::SafeStopConfig::default().lost_timeout_s)]
+    safe_stop_timeout: f64,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -471,6 +487,12 @@ fn sim_config(
         seed: s.seed,
         speed,
         duration_s: s.duration,
+        faults: testbed::faults::FaultConfig::from_specs(&s.faults)?,
+        safe_stop: testbed::faults::SafeStopConfig {
+            enabled: !s.no_safe_stop,
+            lost_timeout_s: s.safe_stop_timeout,
+            ..Default::default()
+        },
         ..SimConfig::default()
     };
     cfg.validate()?;

@@ -25,6 +25,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::faults::SafeStopReport;
 use crate::record::{LaneState, Run};
 use crate::TestbedError;
 
@@ -273,6 +274,10 @@ pub struct ControllerSummary {
     /// Control periods in which the detector found no lane (`lost`), for
     /// camera perception; 0 for truth.
     pub lane_lost_periods: usize,
+    /// The supervisor's safe stop (reason, time to standstill, distance
+    /// travelled blind), or `None` when it did not stop the car.
+    #[serde(default)]
+    pub safe_stop: Option<SafeStopReport>,
     /// Why the run stopped early, or `null`.
     pub abort_reason: Option<String>,
 }
@@ -325,6 +330,7 @@ pub fn summarize(run: &Run) -> ControllerSummary {
         duration_s,
         samples: ts.len(),
         lane_lost_periods: ts.lane.iter().filter(|l| **l == LaneState::Lost).count(),
+        safe_stop: run.safe_stop,
         abort_reason: run.abort_reason.clone(),
     }
 }

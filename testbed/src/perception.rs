@@ -28,6 +28,7 @@ use lanekit::tracker::Odometry;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
+use crate::faults::FrameFault;
 use crate::scenario::{Scale, Scenario};
 use crate::TestbedError;
 
@@ -303,6 +304,9 @@ pub(crate) struct Detection {
     pub pose: [f64; 3],
     /// Wall-clock time of the detection, µs.
     pub time_us: f64,
+    /// Simulated time the processed image was exposed, s (earlier than the
+    /// detection's time for a frozen camera's repeated frame).
+    pub exposure: f64,
 }
 
 /// State of the camera perception between control periods: the synthetic
@@ -319,6 +323,8 @@ pub(crate) struct CameraState {
     pub samples: Vec<[f64; 4]>,
     last: Option<(f64, [f64; 3])>,
     odo_noise: (f64, f64),
+    /// Exposure time of the frame a frozen camera keeps delivering.
+    frozen_exposure: Option<f64>,
 }
 
 impl CameraState {
@@ -344,6 +350,7 @@ impl CameraState {
             samples: vec![[0.0; 4]; c.reference_points],
             last: None,
             odo_noise: c.odometry_noise,
+            frozen_exposure: None,
         })
     }
 
@@ -356,8 +363,9 @@ impl CameraState {
         p_ra: [f64; 3],
         v: f64,
         rng: &mut impl Rng,
+        fault: FrameFault,
     ) -> Result<Detection, TestbedError> {
-        self.cam.render_into(p_ra, &mut self.frame)?;
+        let exposure = self.expose(t, p_ra, fault)?;
         let odo = self.last.map(|(t0, p0)| {
             let mut o = odometry_between(p0, p_ra, (t - t0).max(1e-6));
             let (sv, sr) = self.odo_noise;
@@ -377,7 +385,28 @@ impl CameraState {
             estimate: est.clone(),
             pose: p_ra,
             time_us: t0.elapsed().as_secs_f64() * 1e6,
+            exposure,
         })
+    }
+
+    /// Fills the frame buffer as the injected `fault` has it (a black frame,
+    /// a frozen camera's old buffer, or a fresh render from `p_ra`) and
+    /// returns the time its image was exposed, s.
+    fn expose(&mut self, t: f64, p_ra: [f64; 3], fault: FrameFault) -> Result<f64, TestbedError> {
+        if fault != FrameFault::Frozen {
+            self.frozen_exposure = None;
+        }
+        match (fault, self.frozen_exposure) {
+            (FrameFault::Black, _) => self.frame.fill(0),
+            // The driver hands out the old buffer again.
+            (FrameFault::Frozen, Some(t_old)) => return Ok(t_old),
+            (FrameFault::Frozen, None) => {
+                self.cam.render_into(p_ra, &mut self.frame)?;
+                self.frozen_exposure = Some(t);
+            }
+            _ => self.cam.render_into(p_ra, &mut self.frame)?,
+        }
+        Ok(t)
     }
 
     /// The detection's centre line in the world: `out` is cleared and, unless

@@ -8,6 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::faults::SafeStopReport;
+
 /// Lane-detection status of a control period, as recorded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -27,10 +29,14 @@ pub enum LaneState {
     /// No new frame this period (between frames, dropped or still in flight);
     /// the last reference is kept.
     NoFrame,
+    /// A detection of a frame no newer than the last one used (a frozen
+    /// camera repeats its old frame and timestamp): not used, the last
+    /// reference is kept.
+    Stale,
 }
 
 impl LaneState {
-    /// Lower-case name used in CSV files (`truth`, `ok`, `one-side`, `predicted`, `lost`, `no-frame`).
+    /// Lower-case name used in CSV files (`truth`, `ok`, `one-side`, `predicted`, `lost`, `no-frame`, `stale`).
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Truth => "truth",
@@ -39,6 +45,7 @@ impl LaneState {
             Self::Predicted => "predicted",
             Self::Lost => "lost",
             Self::NoFrame => "no-frame",
+            Self::Stale => "stale",
         }
     }
 }
@@ -236,4 +243,7 @@ pub struct Run {
     pub series: TimeSeries,
     /// The true centre line (world m, `[x, y]`), for trajectory plots.
     pub reference: Vec<[f64; 2]>,
+    /// The supervisor's safe stop, when it stopped the car ([`crate::faults`]).
+    #[serde(default)]
+    pub safe_stop: Option<SafeStopReport>,
 }

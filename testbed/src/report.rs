@@ -34,6 +34,10 @@
 //!       "duration_s": 19.97,             // number, simulated time covered, s
 //!       "samples": 600,                  // integer, recorded control periods
 //!       "lane_lost_periods": 0,          // integer, periods with no lane found
+//!       "safe_stop": null,               // object | null: the supervisor stopped the car
+//!                                        //   {"reason": "lane-lost" | "servo-fault",
+//!                                        //    "t_trigger_s", "t_onset_s", "t_stopped_s" (s | null),
+//!                                        //    "time_to_safe_stop_s" (s | null), "blind_distance_m"}
 //!       "abort_reason": null             // string | null
 //!     }
 //!   ]

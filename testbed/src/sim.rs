@@ -44,6 +44,7 @@ use vehicle_models::models::SingleTrack;
 use vehicle_models::Path;
 
 use crate::controllers::{self, ControllerKind};
+use crate::faults::{FaultConfig, FrameFault, SafeStopConfig, Supervisor};
 use crate::perception::{CameraState, Detection, PerceptionConfig, TruthConfig};
 use crate::record::{LaneState, Run, TimeSeries};
 use crate::scenario::Scenario;
@@ -89,6 +90,10 @@ pub struct SimConfig {
     /// The car (plant and controller model); `None` = the scenario's
     /// ([`Scenario::vehicle`]).
     pub vehicle: Option<vehicle_models::VehicleParams>,
+    /// Injected faults (camera faults need camera perception); default none.
+    pub faults: FaultConfig,
+    /// The safe-stop supervisor ([`crate::faults`]); enabled by default.
+    pub safe_stop: SafeStopConfig,
 }
 
 impl Default for SimConfig {
@@ -111,6 +116,8 @@ impl Default for SimConfig {
             steer_time_constant_s: 0.08,
             steer_delay_s: 0.02,
             vehicle: None,
+            faults: FaultConfig::default(),
+            safe_stop: SafeStopConfig::default(),
         }
     }
 }
@@ -162,6 +169,15 @@ impl SimConfig {
         if let Some(v) = &self.vehicle {
             v.validate()?;
         }
+        self.faults.validate()?;
+        if self.faults.has_camera_faults()
+            && !matches!(self.perception, PerceptionConfig::Camera(_))
+        {
+            return Err(TestbedError::config(
+                "faults: frozen frames, dropped-frame bursts, latency spikes and blackouts need camera perception",
+            ));
+        }
+        self.safe_stop.validate()?;
         self.perception.validate()
     }
 
@@ -376,7 +392,7 @@ pub fn run_with(
     // Detections waiting for their latency: (time they reach the controller,
     // status, world points), and recycled point buffers.
     let n_ref = camera.as_ref().map_or(0, |c| c.samples.len());
-    let mut pending: VecDeque<(f64, LaneStatus, Vec<[f64; 2]>)> = VecDeque::with_capacity(8);
+    let mut pending: VecDeque<(f64, LaneStatus, Vec<[f64; 2]>, f64)> = VecDeque::with_capacity(8);
     let mut spare: Vec<Vec<[f64; 2]>> = (0..8).map(|_| Vec::with_capacity(n_ref)).collect();
 
     let mut ts = TimeSeries::default();
@@ -385,6 +401,10 @@ pub fn run_with(
     let mut completed = true;
     let mut abort_reason = None;
     let mut cmd = Command::default();
+    let mut supervisor = Supervisor::new(cfg.safe_stop, 0.0);
+    let mut travelled = 0.0; // m driven (integrated speed)
+    let mut stuck_at: Option<f64> = None; // a stuck servo's angle
+    let rate_step = params.steer_rate_max * h;
     for k in 0..n_steps {
         let t = k as f64 * dt;
         let pose = path.project(x[SX], x[SY], x[PSI], s_hint)?;
@@ -402,19 +422,21 @@ pub fn run_with(
             lane = LaneState::NoFrame;
             if t + 1e-9 >= cam.next_frame_t {
                 cam.next_frame_t += cam.period;
-                let dropped = cam.drop_p > 0.0 && rng.random::<f64>() < cam.drop_p;
-                if !dropped {
+                let random_drop = cam.drop_p > 0.0 && rng.random::<f64>() < cam.drop_p;
+                let fault = cfg.faults.frame(t, cam.period);
+                if !(random_drop || fault == FrameFault::Dropped) {
                     let p_ra = rear_axle_pose(&x, params.l_r);
-                    let det = cam.detect(t, p_ra, state_true.v, &mut rng)?;
+                    let det = cam.detect(t, p_ra, state_true.v, &mut rng, fault)?;
                     perception_us = det.time_us;
                     frame = Some(det.clone());
                     let mut pts = spare.pop().unwrap_or_default();
                     cam.world_points(&det, &mut pts);
-                    pending.push_back((t + cam.latency, det.estimate.status, pts));
+                    let arrival = t + cam.latency + cfg.faults.extra_latency(t);
+                    pending.push_back((arrival, det.estimate.status, pts, det.exposure));
                 }
             }
             while pending.front().is_some_and(|p| p.0 <= t + 1e-9) {
-                let Some((_, status, pts)) = pending.pop_front() else {
+                let Some((_, status, pts, exposure)) = pending.pop_front() else {
                     break;
                 };
                 lane = match status {
@@ -423,14 +445,25 @@ pub fn run_with(
                     LaneStatus::Predicted => LaneState::Predicted,
                     LaneStatus::Lost => LaneState::Lost,
                 };
-                if pts.len() >= 4 && pts.iter().flatten().all(|v| v.is_finite()) {
-                    match cam_path.as_mut() {
-                        Some(p) => {
-                            if p.set_waypoints(&pts, false).is_err() {
-                                lane = LaneState::Lost;
-                            }
+                if !supervisor.is_fresh(exposure) {
+                    // A frozen camera's repeated frame: placing it at the
+                    // current pose would move the old lane with the car.
+                    lane = LaneState::Stale;
+                } else if pts.len() >= 4 && pts.iter().flatten().all(|v| v.is_finite()) {
+                    let placed = match cam_path.as_mut() {
+                        Some(p) => p.set_waypoints(&pts, false).is_ok(),
+                        None => {
+                            cam_path = Path::from_waypoints(&pts, false).ok();
+                            cam_path.is_some()
                         }
-                        None => cam_path = Path::from_waypoints(&pts, false).ok(),
+                    };
+                    // Only a measured lane resets the lost timer: a lane the
+                    // tracker carries on odometry alone is dead reckoning.
+                    let measured = matches!(status, LaneStatus::Ok | LaneStatus::OneSide);
+                    if placed && measured {
+                        supervisor.trusted(t, exposure, travelled);
+                    } else if !placed {
+                        lane = LaneState::Lost;
                     }
                 }
                 spare.push(pts);
@@ -452,6 +485,11 @@ pub fn run_with(
             state.yaw += npsi;
             Some(&path)
         };
+
+        // Safe stop: lane lost for too long, or the servo does not follow.
+        let stopping = supervisor
+            .update(t, travelled, camera.is_some(), x[DELTA], act.angle())
+            .is_some();
 
         // Controller.
         let t0 = Instant::now();
@@ -511,11 +549,23 @@ pub fn run_with(
         }
 
         // Plant.
-        for _ in 0..substeps {
-            let delta_next = act.step(cmd.steer, h);
+        let decel = supervisor.decel(cfg.accel_limit);
+        for j in 0..substeps {
+            // `act` is the healthy servo (also the supervisor's nominal model);
+            // a servo fault decides what the wheels really do.
+            let healthy = act.step(cmd.steer, h);
+            let delta_next = cfg.faults.servo_angle(
+                t + j as f64 * h,
+                healthy,
+                x[DELTA],
+                rate_step,
+                params.steer_max,
+                &mut stuck_at,
+            );
             let v_delta = (delta_next - x[DELTA]) / h;
             let target = speed_at(pose.s);
             let a = match (cfg.speed_source, cmd.accel, cmd.speed) {
+                _ if stopping => -decel,
                 (SpeedSource::Controller, Some(a), _) => a,
                 (SpeedSource::Controller, None, Some(v)) => cfg.speed_kp * (v - x[V]),
                 _ => cfg.speed_kp * (target - x[V]),
@@ -523,11 +573,25 @@ pub fn run_with(
             .clamp(-cfg.accel_limit, cfg.accel_limit);
             x = rk4_step(&plant, &x, &SVector::<f64, 2>::new(v_delta, a), h);
         }
+        travelled += x[V].abs() * dt;
         if !x.iter().all(|v| v.is_finite()) {
             completed = false;
             abort_reason = Some(format!("plant state became non-finite at t = {t:.3} s"));
             break;
         }
+        if stopping && supervisor.finish(t + dt, travelled, x[V]) {
+            completed = false;
+            let why = supervisor.report().map_or("", |r| match r.reason {
+                crate::faults::StopReason::LaneLost => "lane lost",
+                crate::faults::StopReason::ServoFault => "servo fault",
+            });
+            abort_reason = Some(format!("safe stop ({why}) at t = {:.3} s", t + dt));
+            break;
+        }
+    }
+    if supervisor.report().is_some_and(|r| r.t_stopped_s.is_none()) {
+        let t_end = ts.t.last().copied().unwrap_or(0.0);
+        supervisor.finish(t_end, travelled, x[V]);
     }
     if ts.len() < MIN_RUN_SAMPLES {
         return Err(TestbedError::TooFewSamples {
@@ -570,5 +634,6 @@ pub fn run_with(
         abort_reason,
         series: ts,
         reference: scenario.centerline.clone(),
+        safe_stop: supervisor.report().copied(),
     })
 }

@@ -46,6 +46,7 @@ fn run_with(t: &[f64], e_y: &[f64], yaw_rate: &[f64], steer_cmd: &[f64]) -> Run 
         abort_reason: None,
         series: ts,
         reference: vec![[0.0, 0.0], [10.0, 0.0]],
+        safe_stop: None,
     }
 }
 

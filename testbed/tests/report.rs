@@ -27,7 +27,7 @@ const SUMMARY_KEYS: [&str; 7] = [
 ];
 
 /// Keys of a controller object: the schema plus the documented additions.
-const CONTROLLER_KEYS: [&str; 18] = [
+const CONTROLLER_KEYS: [&str; 19] = [
     "name",
     "rmse_lateral_m",
     "max_abs_lateral_m",
@@ -45,6 +45,7 @@ const CONTROLLER_KEYS: [&str; 18] = [
     "duration_s",
     "samples",
     "lane_lost_periods",
+    "safe_stop",
     "abort_reason",
 ];
 
