@@ -477,6 +477,20 @@ pub struct PySimConfig {
     /// Camera: number of reference points sampled over the range (>= 4).
     #[pyo3(get, set)]
     reference_points: usize,
+    /// Injected faults, as the CLI's ``--fault`` specs (times in s):
+    /// ``freeze:START:DURATION``, ``blackout:START:DURATION``,
+    /// ``drop-burst:START:PERIOD:FRAMES``, ``latency:START:DURATION:EXTRA``,
+    /// ``servo-stuck:START``, ``servo-left:START``, ``servo-right:START``.
+    /// Camera faults need ``perception="camera"``.
+    #[pyo3(get, set)]
+    faults: Vec<String>,
+    /// Whether the supervisor stops the car along the last trusted path
+    /// when the lane is lost or the servo fails (``testbed::faults``).
+    #[pyo3(get, set)]
+    safe_stop: bool,
+    /// Safe stop: no usable lane detection for this long triggers it, s (> 0).
+    #[pyo3(get, set)]
+    safe_stop_timeout_s: f64,
 }
 
 impl PySimConfig {
@@ -543,6 +557,12 @@ impl PySimConfig {
             steer_time_constant_s: self.steer_time_constant_s,
             steer_delay_s: self.steer_delay_s,
             vehicle: None,
+            faults: testbed::faults::FaultConfig::from_specs(&self.faults).map_err(input_fail)?,
+            safe_stop: testbed::faults::SafeStopConfig {
+                enabled: self.safe_stop,
+                lost_timeout_s: self.safe_stop_timeout_s,
+                ..Default::default()
+            },
         };
         cfg.validate().map_err(input_fail)?;
         if let PerceptionConfig::Truth(_) = cfg.perception {
@@ -592,7 +612,10 @@ impl PySimConfig {
         drop_probability = 0.0,
         sensor_noise_std = 2.0,
         reference_range_m = None,
-        reference_points = 48
+        reference_points = 48,
+        faults = Vec::new(),
+        safe_stop = true,
+        safe_stop_timeout_s = 0.25
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -616,6 +639,9 @@ impl PySimConfig {
         sensor_noise_std: f64,
         reference_range_m: Option<(f64, f64)>,
         reference_points: usize,
+        faults: Vec<String>,
+        safe_stop: bool,
+        safe_stop_timeout_s: f64,
     ) -> PyResult<Self> {
         let c = Self {
             perception: perception.to_string(),
@@ -638,6 +664,9 @@ impl PySimConfig {
             sensor_noise_std,
             reference_range_m,
             reference_points,
+            faults,
+            safe_stop,
+            safe_stop_timeout_s,
         };
         c.to_rust()?;
         Ok(c)
@@ -684,7 +713,10 @@ impl PySimConfig {
             drop_probability,
             sensor_noise_std,
             reference_range_m,
-            reference_points
+            reference_points,
+            faults,
+            safe_stop,
+            safe_stop_timeout_s
         );
         Ok(((), d))
     }
@@ -702,7 +734,8 @@ impl PySimConfig {
              end_margin_lane_widths={:?}, steer_time_constant_s={:?}, steer_delay_s={:?}, \
              latency_s={:?}, noise_e_y_std_m={:?}, noise_e_psi_std_rad={:?}, \
              camera_rate_hz={:?}, drop_probability={:?}, sensor_noise_std={:?}, \
-             reference_range_m={}, reference_points={})",
+             reference_range_m={}, reference_points={}, faults={:?}, safe_stop={}, \
+             safe_stop_timeout_s={:?})",
             self.perception,
             self.control_rate_hz,
             self.plant_rate_hz,
@@ -724,6 +757,9 @@ impl PySimConfig {
             self.reference_range_m
                 .map_or("None".into(), |(a, b)| format!("({a:?}, {b:?})")),
             self.reference_points,
+            self.faults,
+            if self.safe_stop { "True" } else { "False" },
+            self.safe_stop_timeout_s,
         )
     }
 }

@@ -1279,6 +1279,9 @@ class SimConfig:
     sensor_noise_std: float
     reference_range_m: tuple[float, float] | None
     reference_points: int
+    faults: list[str]
+    safe_stop: bool
+    safe_stop_timeout_s: float
     def __new__(
         cls,
         *,
@@ -1302,6 +1305,9 @@ class SimConfig:
         sensor_noise_std: float = 2.0,
         reference_range_m: tuple[float, float] | None = None,
         reference_points: int = 48,
+        faults: list[str] = ...,
+        safe_stop: bool = True,
+        safe_stop_timeout_s: float = 0.25,
     ) -> SimConfig: ...
     def validate(self) -> None: ...
     def copy(self) -> SimConfig: ...
