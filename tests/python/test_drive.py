@@ -268,8 +268,10 @@ def test_lanes_lost_in_a_video_file_neutral_then_release(tmp_path: Path, mode: s
     assert_common(run)
     rows = run.rows()
     framed = [r for r in rows if r["frame"] != ""]
-    lost = [int(r["frame"]) for r in framed if r["lane_status"] == "lost"]
-    assert lost and min(lost) >= n_lanes - 2  # MJPG keeps the lanes detectable
+    # Not measured: lost, or carried by the tracker's motion model alone
+    # (predicted); drive.py counts both towards --lost-frames.
+    unseen = [int(r["frame"]) for r in framed if r["lane_status"] in ("lost", "predicted")]
+    assert unseen and min(unseen) >= n_lanes - 2  # MJPG keeps the lanes detectable
     neutral = [r for r in rows if r["sent"] == "neutral"]
     assert neutral[0]["failsafe_reason"] == "lanes_lost"
     assert int(neutral[0]["lost_frames"]) == 5
