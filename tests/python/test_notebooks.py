@@ -26,5 +26,9 @@ def test_notebook_executes(path: Path) -> None:
     assert not errors
 
 
-def test_the_two_notebooks_are_there() -> None:
-    assert {p.name for p in NOTEBOOKS} >= {"01_lane_detection.ipynb", "02_mpc_vs_pid.ipynb"}
+def test_the_notebooks_are_there() -> None:
+    assert {p.name for p in NOTEBOOKS} >= {
+        "01_lane_detection.ipynb",
+        "02_mpc_vs_pid.ipynb",
+        "03_generated_roads.ipynb",
+    }
