@@ -113,3 +113,21 @@ def test_local_backend_object_equals_compiled_loop() -> None:
     b = testbed.sweep("curve", [1.0, 2.0], ["pid", "stanley"], cfg, backend=backends.LocalBackend())
     assert_same_sweep(a, b)
     assert all(math.isfinite(v) for v in b["rmse_lateral_m"]["pid"])
+
+
+def test_ray_bench_roads_equals_local(ray_local) -> None:
+    # 3 generated roads x 3 controllers = 9 Ray tasks. The baselines have no
+    # wall-clock budget, so the runs are deterministic on a loaded machine.
+    names = ["pid", "lqr", "pure_pursuit"]
+    local = testbed.bench_roads(3, seed=40, controllers=names)
+    on_ray = testbed.bench_roads(3, seed=40, controllers=names, backend="ray")
+    assert on_ray == local
+    assert [c["name"] for c in on_ray["controllers"]] == ["pid", "pure-pursuit", "lqr"]  # canonical order
+    assert [r["seed"] for r in on_ray["roads"]] == [40, 41, 42]
+    # The seeds are in play: other roads give other numbers.
+    other = testbed.bench_roads(3, seed=43, controllers=names, backend=backends.RayBackend())
+    assert other["controllers"][0]["rmse_lateral_m"] != local["controllers"][0]["rmse_lateral_m"]
+    with pytest.raises(LanempcError, match="count"):
+        testbed.bench_roads(0, backend="ray")
+    with pytest.raises(LanempcError, match="given twice"):
+        testbed.bench_roads(2, controllers=["pid", "PID"], backend="ray")

@@ -20,7 +20,8 @@ and any controller at 30 Hz, measured the way the seed measured it.
   bends, chicanes, hairpins, loops, figure-eights; speed plans), as
   :class:`Scenario` objects (``to_toml()`` gives the scenario file);
 - :func:`bench_roads`: every controller on generated roads, summarised as
-  ``testbed bench-roads --json``; built from :func:`bench_road` (one
+  ``testbed bench-roads --json``, here or on Ray (``backend="ray"``); built
+  from :func:`bench_road` (one
   controller on one road, a picklable dict) and :func:`bench_roads_summary`
   (the summary of any collection of those), so that any map gives the same
   result::
@@ -58,7 +59,6 @@ from lanempc._lanempc import (
     Scenario,
     SimConfig,
     bench_road,
-    bench_roads,
     bench_roads_summary,
     compare,
     controllers,
@@ -115,6 +115,24 @@ def _sweep_cell(cell: tuple[Scenario, float, str, SimConfig]) -> dict[str, Any]:
     sc, speed, controller, config = cell
     summary: dict[str, Any] = _lanempc.sweep(sc, [speed], [controller], config)["summaries"][0]
     return summary
+
+
+def _controller_kinds(names: Sequence[object]) -> list[str]:
+    """Canonical controller names (``pure_pursuit`` -> ``pure-pursuit``), each
+    checked: a LanempcError for none, an unknown one or one given twice."""
+    if not names:
+        raise LanempcError("controllers must name at least one controller")
+    kinds: list[str] = []
+    for n in names:
+        if not isinstance(n, str):
+            raise LanempcError("controllers must be a controller name or a sequence of names")
+        knob_names(n)  # raises LanempcError naming the known controllers
+        k = n.strip().lower().replace("_", "-")
+        k = "pure-pursuit" if k == "purepursuit" else k
+        if k in kinds:
+            raise LanempcError(f"controller {n!r} is given twice")
+        kinds.append(k)
+    return kinds
 
 
 def _nan(v: float | None) -> float:
@@ -175,18 +193,7 @@ def sweep(
         c = cfg.copy()
         c.speed = v
         c.validate()
-    if not names:
-        raise LanempcError("controllers must name at least one controller")
-    kinds = []
-    for n in names:
-        if not isinstance(n, str):
-            raise LanempcError("controllers must be a controller name or a sequence of names")
-        knob_names(n)  # raises LanempcError naming the known controllers
-        k = n.strip().lower().replace("_", "-")
-        k = "pure-pursuit" if k == "purepursuit" else k
-        if k in kinds:
-            raise LanempcError(f"controller {n!r} is given twice")
-        kinds.append(k)
+    kinds = _controller_kinds(names)
     if progress is not None and not callable(progress):
         raise LanempcError("progress must be a callable progress(done, total) or None")
     cells = [(sc, v, k, cfg) for v in vs for k in kinds]
@@ -213,3 +220,63 @@ def sweep(
         },
         "completed": {n: [bool(c["completed"]) for c in row] for n, row in zip(canon, by_name)},
     }
+
+
+def _bench_cell(
+    cell: tuple[int, str, str, SimConfig | None, str | None, str | None],
+) -> dict[str, Any]:
+    """One run of the generated-road bench (a backend task)."""
+    seed, controller, scale, config, kind, speed = cell
+    return bench_road(seed, controller, scale, config, kind, speed)
+
+
+def bench_roads(
+    count: int,
+    seed: int = 0,
+    scale: str = "tenth",
+    controllers: str | Sequence[str] | None = None,
+    config: SimConfig | None = None,
+    kind: str | None = None,
+    speed: str | None = None,
+    *,
+    backend: object = None,
+) -> dict[str, Any]:
+    """Every controller (default: all five) on the ``count`` generated roads of
+    seeds ``seed .. seed + count - 1`` at ``scale`` (``"tenth"`` or
+    ``"full"``), optionally only roads of one ``kind`` (``"open"``, ``"loop"``,
+    ``"figure-eight"``) or one ``speed`` profile (``"constant"``, ``"ramp"``,
+    ``"curvature-limited"``); ground-truth perception unless ``config`` says
+    otherwise. Returns the summary of ``testbed bench-roads --json``: per
+    controller the completion rate and the median / p95 / mean / max of the
+    lateral RMSE (m) and RMS yaw acceleration (rad/s^2) over the completed
+    runs, and one row per road.
+
+    ``backend``: ``None``/``"local"`` runs the compiled bench (rayon, GIL
+    released); ``"ray"``, a :class:`lanempc.backends.RayBackend` or any object
+    with ``map(fn, items, progress)`` makes each (road, controller) run one
+    task (:func:`bench_road`) and summarises them with
+    :func:`bench_roads_summary`: the same summary as the local bench, for
+    runs that are deterministic (the baselines always; the MPC while no solve
+    hits its wall-clock budget of one control period).
+    """
+    b = backends.resolve(backend)
+    if b is None:
+        out: dict[str, Any] = _lanempc.bench_roads(
+            count, seed, scale, controllers, config, kind, speed
+        )
+        return out
+    if isinstance(count, bool) or not isinstance(count, int) or count < 1:
+        raise LanempcError(f"count must be an integer >= 1, got {count!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise LanempcError(f"seed must be an integer >= 0, got {seed!r}")
+    names = _lanempc.controllers() if controllers is None else controllers
+    kinds = _controller_kinds([names] if isinstance(names, str) else list(names))
+    # Checked here, before the first task: the road generator's options and
+    # the config (a bad one fails the first road the same way).
+    generate_road(seed, scale, kind, speed)
+    if config is not None:
+        config.validate()
+    cells = [(s, k, scale, config, kind, speed) for s in range(seed, seed + count) for k in kinds]
+    runs = b.map(_bench_cell, cells)
+    summary: dict[str, Any] = bench_roads_summary(runs)
+    return summary
