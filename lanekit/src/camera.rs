@@ -749,13 +749,21 @@ enum YamlValue {
 }
 
 /// Removes a `#` comment that is not inside quotes (YAML: `#` starts a comment
-/// at the line start or after whitespace).
+/// at the line start or after whitespace; inside double quotes a backslash
+/// escapes the next character, so `\"` does not end the string).
 fn strip_comment(line: &str) -> &str {
     let mut in_s = false;
     let mut in_d = false;
+    let mut escaped = false;
     let mut prev_ws = true;
     for (i, c) in line.char_indices() {
+        if escaped {
+            escaped = false;
+            prev_ws = false;
+            continue;
+        }
         match c {
+            '\\' if in_d => escaped = true,
             '\'' if !in_d => in_s = !in_s,
             '"' if !in_s => in_d = !in_d,
             '#' if !in_s && !in_d && prev_ws => return &line[..i],
@@ -998,5 +1006,10 @@ mod tests {
     fn comment_stripping_respects_quotes() {
         assert_eq!(strip_comment("a: 'x # y' # c"), "a: 'x # y' ");
         assert_eq!(strip_comment("a: b#c"), "a: b#c");
+        // Found by the camera-yaml fuzz target: an escaped quote does not end
+        // a double-quoted string, so the `#` after it is not a comment.
+        let line = r#"camera_name: "\"a: 'b' # c\"""#;
+        assert_eq!(strip_comment(line), line);
+        assert_eq!(unquote(r#""\"a: 'b' # c\"""#).unwrap(), r#""a: 'b' # c""#);
     }
 }

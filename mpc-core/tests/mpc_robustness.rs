@@ -450,3 +450,26 @@ fn delay_in_seconds_equals_delay_in_steps() {
     // The compensation changes the answer once commands are in flight.
     assert!(differs);
 }
+
+/// Found by the `mpc` fuzz target: a finite budget too long for a
+/// `std::time::Duration` (1e44 s) panicked in `Duration::from_secs_f64`. It is
+/// no deadline, and the constrained solve gives the same command as an
+/// infinite budget.
+#[test]
+fn a_budget_too_long_for_a_duration_is_no_deadline() {
+    let path = Path::straight([0.0, 0.0], 0.0, 50.0).unwrap();
+    let s = state(0.0, 0.4, 0.0, 3.0); // the rate limit is active
+    let mut cmds = Vec::new();
+    for budget in [1.0765336852218887e44, f64::MAX, f64::INFINITY] {
+        let mut mpc = LateralMpc::new(MpcConfig {
+            time_budget_s: budget,
+            steer_rate_max: 0.5,
+            ..MpcConfig::default()
+        })
+        .unwrap();
+        let cmd = mpc.step(&s, &path, 0.02).unwrap();
+        assert_eq!(mpc.diagnostics().status, SolveStatus::Solved, "{budget}");
+        cmds.push(cmd.steer);
+    }
+    assert!(cmds.iter().all(|c| *c == cmds[2] && c.is_finite()), "{cmds:?}");
+}

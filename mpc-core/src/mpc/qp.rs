@@ -716,11 +716,11 @@ impl DenseQp {
         let budget = self.settings.time_limit_s;
         let budget = if budget > 0.0 { budget } else { f64::INFINITY };
         if self.settings.fast_path {
-            let deadline = if budget.is_finite() {
-                t0.checked_add(Duration::from_secs_f64(budget))
-            } else {
-                None
-            };
+            // A budget too long for a Duration (found by the fuzzer: 1e44 s
+            // panicked in from_secs_f64) is no deadline, like an infinite one.
+            let deadline = Duration::try_from_secs_f64(budget)
+                .ok()
+                .and_then(|d| t0.checked_add(d));
             let st = self.active.solve(
                 &self.p,
                 self.q.as_slice(),
