@@ -732,10 +732,28 @@ fn quote_if_needed(s: &str) -> String {
         && s.chars()
             .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'));
     if plain {
-        s.to_string()
-    } else {
-        format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+        return s.to_string();
     }
+    // A YAML double-quoted scalar: escapes for the quote, the backslash and
+    // every control character (a raw newline would end the line; found by
+    // the camera-yaml fuzz target), so that the reader gets `s` back.
+    let mut out = String::with_capacity(s.len() + 2);
+    out.push('"');
+    for c in s.chars() {
+        match c {
+            '"' => out.push_str("\\\""),
+            '\\' => out.push_str("\\\\"),
+            '\n' => out.push_str("\\n"),
+            '\t' => out.push_str("\\t"),
+            '\r' => out.push_str("\\r"),
+            c if u32::from(c) < 0x20 || c == '\u{7f}' => {
+                let _ = write!(out, "\\x{:02x}", u32::from(c));
+            }
+            c => out.push(c),
+        }
+    }
+    out.push('"');
+    out
 }
 
 #[derive(Debug, Clone)]
@@ -785,6 +803,15 @@ fn unquote(s: &str) -> Result<String, LaneError> {
                 match it.next() {
                     Some('n') => out.push('\n'),
                     Some('t') => out.push('\t'),
+                    Some('r') => out.push('\r'),
+                    Some('x') => {
+                        let hex: String = it.by_ref().take(2).collect();
+                        let c = u8::from_str_radix(&hex, 16)
+                            .ok()
+                            .filter(|_| hex.len() == 2)
+                            .ok_or_else(|| LaneError::Io(format!("bad \\x escape in {s}")))?;
+                        out.push(char::from(c));
+                    }
                     Some(o) => out.push(o),
                     None => return Err(LaneError::Io(format!("bad escape in {s}"))),
                 }
@@ -1011,5 +1038,12 @@ mod tests {
         let line = r#"camera_name: "\"a: 'b' # c\"""#;
         assert_eq!(strip_comment(line), line);
         assert_eq!(unquote(r#""\"a: 'b' # c\"""#).unwrap(), r#""a: 'b' # c""#);
+        // Also found by it: a name with a control character is written with
+        // escapes and reads back unchanged.
+        for name in ["\n", "a\tb\r\n", "bell \u{7}", "q\"\\#", "é ü"] {
+            let q = quote_if_needed(name);
+            assert!(!q.contains('\n') && !q.contains('\r'), "{q}");
+            assert_eq!(unquote(strip_comment(&q)).unwrap(), name, "{q}");
+        }
     }
 }
