@@ -11,7 +11,7 @@
 //!    optional second channel) and opened, and line runs cut by the edge of
 //!    the camera's view are cleared ([`LanePipeline::valid_mask`]), all on
 //!    the bird's-eye image only;
-//! 3. **search**: the [`LaneTracker`] searches around the previous fit or with
+//! 3. **search**: the [`LaneTracker`](crate::search::LaneTracker) searches around the previous fit or with
 //!    sliding windows inside the speed-adaptive region of interest
 //!    ([`RoiConfig`]), fits, checks, smooths and converts to the vehicle frame.
 //!
@@ -761,7 +761,7 @@ impl LanePipeline {
     }
 
     /// The last sliding windows (empty or stale when the frame was tracked
-    /// around the previous fit, see [`LaneTracker::method`]).
+    /// around the previous fit, see [`LaneTracker::method`](crate::search::LaneTracker::method)).
     pub fn windows(&self) -> &[Window] {
         &self.tracker.sliding().windows
     }

@@ -33,7 +33,7 @@
 //! for [`FilterConfig::nominal_dt_s`] with a yaw-rate uncertainty of
 //! [`FilterConfig::unknown_yaw_rate_std`].
 //!
-//! # Update ([`LaneFilter::update`])
+//! # Update ([`LaneFilter::update_step`])
 //!
 //! Each line gives one point per bird's-eye row ([`measure`]): the centroid
 //! of its cross-section, whose signed distance from the predicted line
@@ -223,7 +223,7 @@ pub struct FilterConfig {
     /// Multiplier of the χ² 99.9 % quantile gating a whole line.
     pub line_gate_scale: f64,
     /// Largest roughness of a line's row centroids (px, RMS about their own
-    /// quadratic, [`measure::LineRows::roughness_px`]).
+    /// quadratic, see `measure::LineRows`).
     pub max_roughness_px: f64,
     /// Largest clutter in a line's search band per pixel of the line
     /// ([`measure::LineRows::clutter_ratio`]).

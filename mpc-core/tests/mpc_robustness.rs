@@ -471,5 +471,8 @@ fn a_budget_too_long_for_a_duration_is_no_deadline() {
         assert_eq!(mpc.diagnostics().status, SolveStatus::Solved, "{budget}");
         cmds.push(cmd.steer);
     }
-    assert!(cmds.iter().all(|c| *c == cmds[2] && c.is_finite()), "{cmds:?}");
+    assert!(
+        cmds.iter().all(|c| *c == cmds[2] && c.is_finite()),
+        "{cmds:?}"
+    );
 }

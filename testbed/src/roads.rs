@@ -1,6 +1,6 @@
 //! Generated roads: reproducible random roads from a seed, at both scales,
 //! and the Monte-Carlo bench that runs every controller on them
-//! ([`bench`]).
+//! ([`bench`](mod@bench)).
 //!
 //! [`generate`] draws one road from a seed and a [`RoadGenConfig`]. Every
 //! road is a [`CurvatureProfile`]: straights and circular arcs joined by

@@ -78,7 +78,7 @@ const MIN_ACQUISITION_COVERAGE: f64 = 0.2;
 const UPDATE_ITERATIONS: usize = 4;
 
 /// The lane tracker: the per-frame detector for acquisition and the lane
-/// filter for tracking (see the [module docs](self)). Owns every buffer:
+/// filter for tracking (see the [module docs](crate::tracker)). Owns every buffer:
 /// no allocation per frame once they have grown.
 #[derive(Debug, Clone)]
 pub struct Tracker {

@@ -240,7 +240,7 @@ enum Kind {
 const SWITCH_HYSTERESIS: f64 = 1.1;
 
 /// Lateral LTV-MPC lane-keeping controller (steering from the QP, speed
-/// from [`SpeedTracker`]).
+/// from [`SpeedTracker`](crate::speed::SpeedTracker)).
 ///
 /// ```
 /// use mpc_core::mpc::{LateralMpc, MpcConfig};

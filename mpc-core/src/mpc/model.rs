@@ -17,7 +17,7 @@
 //! makes the steady-state lateral error zero on a bend (the curvature
 //! feedforward). With a disturbance estimate `d̂` the reference moves to the
 //! equilibrium of the disturbed model, still with `e_y = 0`
-//! ([`StageModel::with_disturbance`]).
+//! (`StageModel::with_disturbance`).
 //!
 //! Both models refer the state to the **centre of gravity**, the point
 //! `VehicleState` carries (`VehicleState::from_single_track`), so the
