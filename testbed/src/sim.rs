@@ -327,6 +327,152 @@ fn initial_state(scenario: &Scenario, path: &Path, v0: f64, wheelbase: f64) -> S
     x
 }
 
+/// The camera's side of the loop: detections waiting for their latency,
+/// recycled point buffers and the reference path the controller follows.
+struct CameraLink {
+    /// (time the detection reaches the controller, s; its status; its world
+    /// points; the exposure time of its frame, s).
+    pending: VecDeque<(f64, LaneStatus, Vec<[f64; 2]>, f64)>,
+    spare: Vec<Vec<[f64; 2]>>,
+    /// The camera's reference path (world frame), once a detection arrived.
+    path: Option<Path>,
+}
+
+impl CameraLink {
+    fn new(n_points: usize) -> Self {
+        Self {
+            pending: VecDeque::with_capacity(8),
+            spare: (0..8).map(|_| Vec::with_capacity(n_points)).collect(),
+            path: None,
+        }
+    }
+
+    /// The frame due at `t` (s) taken at rear-axle pose `p_ra`, speed `v`
+    /// (m/s): dropped (randomly or by a fault) or detected and queued for
+    /// its latency. Returns the detection.
+    fn capture(
+        &mut self,
+        cam: &mut CameraState,
+        faults: &FaultConfig,
+        t: f64,
+        p_ra: [f64; 3],
+        v: f64,
+        rng: &mut StdRng,
+    ) -> Result<Option<Detection>, TestbedError> {
+        cam.next_frame_t += cam.period;
+        let random_drop = cam.drop_p > 0.0 && rng.random::<f64>() < cam.drop_p;
+        let fault = faults.frame(t, cam.period);
+        if random_drop || fault == FrameFault::Dropped {
+            return Ok(None);
+        }
+        let det = cam.detect(t, p_ra, v, rng, fault)?;
+        let mut pts = self.spare.pop().unwrap_or_default();
+        cam.world_points(&det, &mut pts);
+        let arrival = t + cam.latency + faults.extra_latency(t);
+        self.pending
+            .push_back((arrival, det.estimate.status, pts, det.exposure));
+        Ok(Some(det))
+    }
+
+    /// Hands the controller every detection that arrived by `t` (s): a fresh,
+    /// usable one becomes the reference path; a measured one (ok / one side)
+    /// tells the supervisor the lane is seen. Returns the lane state of the
+    /// last one ([`LaneState::NoFrame`] when none arrived).
+    fn deliver(&mut self, t: f64, supervisor: &mut Supervisor, travelled: f64) -> LaneState {
+        let mut lane = LaneState::NoFrame;
+        while self.pending.front().is_some_and(|p| p.0 <= t + 1e-9) {
+            let Some((_, status, pts, exposure)) = self.pending.pop_front() else {
+                break;
+            };
+            lane = match status {
+                LaneStatus::Ok => LaneState::Ok,
+                LaneStatus::OneSide => LaneState::OneSide,
+                LaneStatus::Predicted => LaneState::Predicted,
+                LaneStatus::Lost => LaneState::Lost,
+            };
+            if !supervisor.is_fresh(exposure) {
+                // A frozen camera's repeated frame: placing it at the
+                // current pose would move the old lane with the car.
+                lane = LaneState::Stale;
+            } else if pts.len() >= 4 && pts.iter().flatten().all(|v| v.is_finite()) {
+                let placed = match self.path.as_mut() {
+                    Some(p) => p.set_waypoints(&pts, false).is_ok(),
+                    None => {
+                        self.path = Path::from_waypoints(&pts, false).ok();
+                        self.path.is_some()
+                    }
+                };
+                // Only a measured lane resets the lost timer: a lane the
+                // tracker carries on odometry alone is dead reckoning.
+                let measured = matches!(status, LaneStatus::Ok | LaneStatus::OneSide);
+                if placed && measured {
+                    supervisor.trusted(t, exposure, travelled);
+                } else if !placed {
+                    lane = LaneState::Lost;
+                }
+            }
+            self.spare.push(pts);
+        }
+        lane
+    }
+}
+
+/// The simulated car: the CommonRoad single-track plant behind the healthy
+/// steering servo, with the servo faults of [`FaultConfig`] applied to it.
+struct Car {
+    plant: SingleTrack,
+    /// The healthy servo (also the supervisor's nominal model).
+    act: SteeringActuator,
+    substeps: usize,
+    /// Plant step, s.
+    h: f64,
+    steer_max: f64,
+    /// Largest steering change per plant step, rad.
+    rate_step: f64,
+    /// A stuck servo's angle, rad.
+    stuck_at: Option<f64>,
+}
+
+impl Car {
+    /// One control period from state `x` at time `t` (s) under command `cmd`:
+    /// the servo turns the wheels (or a servo fault does), the speed follows
+    /// `target` (m/s) or the controller's command, or the brake decelerates
+    /// at `brake` (m/s², the safe stop). Returns the new state.
+    fn advance(
+        &mut self,
+        mut x: SVector<f64, 7>,
+        cmd: &Command,
+        cfg: &SimConfig,
+        t: f64,
+        target: f64,
+        brake: Option<f64>,
+    ) -> SVector<f64, 7> {
+        let h = self.h;
+        for j in 0..self.substeps {
+            // A servo fault decides what the wheels really do.
+            let healthy = self.act.step(cmd.steer, h);
+            let delta_next = cfg.faults.servo_angle(
+                t + j as f64 * h,
+                healthy,
+                x[DELTA],
+                self.rate_step,
+                self.steer_max,
+                &mut self.stuck_at,
+            );
+            let v_delta = (delta_next - x[DELTA]) / h;
+            let a = match (brake, cfg.speed_source, cmd.accel, cmd.speed) {
+                (Some(decel), ..) => -decel,
+                (None, SpeedSource::Controller, Some(a), _) => a,
+                (None, SpeedSource::Controller, None, Some(v)) => cfg.speed_kp * (v - x[V]),
+                _ => cfg.speed_kp * (target - x[V]),
+            }
+            .clamp(-cfg.accel_limit, cfg.accel_limit);
+            x = rk4_step(&self.plant, &x, &SVector::<f64, 2>::new(v_delta, a), h);
+        }
+        x
+    }
+}
+
 /// Runs `scenario` with an already built controller. The returned
 /// [`Run::controller`] is the controller's [`Controller::name`].
 ///
@@ -353,7 +499,7 @@ pub fn run_with(
         .ceil()
         .max(1.0) as usize;
     let h = dt / substeps as f64;
-    let mut act = SteeringActuator::new(SteeringConfig {
+    let act = SteeringActuator::new(SteeringConfig {
         time_constant: cfg.steer_time_constant_s,
         delay_steps: (cfg.steer_delay_s / h).round() as usize,
         ..SteeringConfig::from_params(&params)
@@ -369,7 +515,16 @@ pub fn run_with(
         speed_at(scenario.initial.s),
         params.wheelbase(),
     );
-    act.reset(x[DELTA]);
+    let mut car = Car {
+        plant,
+        act,
+        substeps,
+        h,
+        steer_max: params.steer_max,
+        rate_step: params.steer_rate_max * h,
+        stuck_at: None,
+    };
+    car.act.reset(x[DELTA]);
     ctrl.reset();
 
     // Perception state.
@@ -387,13 +542,7 @@ pub fn run_with(
         .unwrap_or((None, None));
     let delay_steps = truth_cfg.map_or(0, |t| (t.latency_s / dt).round() as usize);
     let mut history: VecDeque<SVector<f64, 7>> = VecDeque::with_capacity(delay_steps + 1);
-    // The camera's reference path (world frame), once a detection arrived.
-    let mut cam_path: Option<Path> = None;
-    // Detections waiting for their latency: (time they reach the controller,
-    // status, world points), and recycled point buffers.
-    let n_ref = camera.as_ref().map_or(0, |c| c.samples.len());
-    let mut pending: VecDeque<(f64, LaneStatus, Vec<[f64; 2]>, f64)> = VecDeque::with_capacity(8);
-    let mut spare: Vec<Vec<[f64; 2]>> = (0..8).map(|_| Vec::with_capacity(n_ref)).collect();
+    let mut link = CameraLink::new(camera.as_ref().map_or(0, |c| c.samples.len()));
 
     let mut ts = TimeSeries::default();
     ts.reserve(n_steps + 1);
@@ -403,8 +552,6 @@ pub fn run_with(
     let mut cmd = Command::default();
     let mut supervisor = Supervisor::new(cfg.safe_stop, 0.0);
     let mut travelled = 0.0; // m driven (integrated speed)
-    let mut stuck_at: Option<f64> = None; // a stuck servo's angle
-    let rate_step = params.steer_rate_max * h;
     for k in 0..n_steps {
         let t = k as f64 * dt;
         let pose = path.project(x[SX], x[SY], x[PSI], s_hint)?;
@@ -419,56 +566,13 @@ pub fn run_with(
         let state_true = VehicleState::from_single_track(&x);
         let mut state = state_true;
         let path_for_ctrl: Option<&Path> = if let Some(cam) = camera.as_mut() {
-            lane = LaneState::NoFrame;
             if t + 1e-9 >= cam.next_frame_t {
-                cam.next_frame_t += cam.period;
-                let random_drop = cam.drop_p > 0.0 && rng.random::<f64>() < cam.drop_p;
-                let fault = cfg.faults.frame(t, cam.period);
-                if !(random_drop || fault == FrameFault::Dropped) {
-                    let p_ra = rear_axle_pose(&x, params.l_r);
-                    let det = cam.detect(t, p_ra, state_true.v, &mut rng, fault)?;
-                    perception_us = det.time_us;
-                    frame = Some(det.clone());
-                    let mut pts = spare.pop().unwrap_or_default();
-                    cam.world_points(&det, &mut pts);
-                    let arrival = t + cam.latency + cfg.faults.extra_latency(t);
-                    pending.push_back((arrival, det.estimate.status, pts, det.exposure));
-                }
+                let p_ra = rear_axle_pose(&x, params.l_r);
+                frame = link.capture(cam, &cfg.faults, t, p_ra, state_true.v, &mut rng)?;
+                perception_us = frame.as_ref().map_or(f64::NAN, |d| d.time_us);
             }
-            while pending.front().is_some_and(|p| p.0 <= t + 1e-9) {
-                let Some((_, status, pts, exposure)) = pending.pop_front() else {
-                    break;
-                };
-                lane = match status {
-                    LaneStatus::Ok => LaneState::Ok,
-                    LaneStatus::OneSide => LaneState::OneSide,
-                    LaneStatus::Predicted => LaneState::Predicted,
-                    LaneStatus::Lost => LaneState::Lost,
-                };
-                if !supervisor.is_fresh(exposure) {
-                    // A frozen camera's repeated frame: placing it at the
-                    // current pose would move the old lane with the car.
-                    lane = LaneState::Stale;
-                } else if pts.len() >= 4 && pts.iter().flatten().all(|v| v.is_finite()) {
-                    let placed = match cam_path.as_mut() {
-                        Some(p) => p.set_waypoints(&pts, false).is_ok(),
-                        None => {
-                            cam_path = Path::from_waypoints(&pts, false).ok();
-                            cam_path.is_some()
-                        }
-                    };
-                    // Only a measured lane resets the lost timer: a lane the
-                    // tracker carries on odometry alone is dead reckoning.
-                    let measured = matches!(status, LaneStatus::Ok | LaneStatus::OneSide);
-                    if placed && measured {
-                        supervisor.trusted(t, exposure, travelled);
-                    } else if !placed {
-                        lane = LaneState::Lost;
-                    }
-                }
-                spare.push(pts);
-            }
-            cam_path.as_ref()
+            lane = link.deliver(t, &mut supervisor, travelled);
+            link.path.as_ref()
         } else {
             // Truth: delayed, noisy state on the true path.
             history.push_back(x);
@@ -488,7 +592,7 @@ pub fn run_with(
 
         // Safe stop: lane lost for too long, or the servo does not follow.
         let stopping = supervisor
-            .update(t, travelled, camera.is_some(), x[DELTA], act.angle())
+            .update(t, travelled, camera.is_some(), x[DELTA], car.act.angle())
             .is_some();
 
         // Controller.
@@ -549,30 +653,8 @@ pub fn run_with(
         }
 
         // Plant.
-        let decel = supervisor.decel(cfg.accel_limit);
-        for j in 0..substeps {
-            // `act` is the healthy servo (also the supervisor's nominal model);
-            // a servo fault decides what the wheels really do.
-            let healthy = act.step(cmd.steer, h);
-            let delta_next = cfg.faults.servo_angle(
-                t + j as f64 * h,
-                healthy,
-                x[DELTA],
-                rate_step,
-                params.steer_max,
-                &mut stuck_at,
-            );
-            let v_delta = (delta_next - x[DELTA]) / h;
-            let target = speed_at(pose.s);
-            let a = match (cfg.speed_source, cmd.accel, cmd.speed) {
-                _ if stopping => -decel,
-                (SpeedSource::Controller, Some(a), _) => a,
-                (SpeedSource::Controller, None, Some(v)) => cfg.speed_kp * (v - x[V]),
-                _ => cfg.speed_kp * (target - x[V]),
-            }
-            .clamp(-cfg.accel_limit, cfg.accel_limit);
-            x = rk4_step(&plant, &x, &SVector::<f64, 2>::new(v_delta, a), h);
-        }
+        let brake = stopping.then(|| supervisor.decel(cfg.accel_limit));
+        x = car.advance(x, &cmd, cfg, t, speed_at(pose.s), brake);
         travelled += x[V].abs() * dt;
         if !x.iter().all(|v| v.is_finite()) {
             completed = false;
