@@ -21,20 +21,23 @@
 //! # Safe stop ([`SafeStopConfig`], [`Supervisor`])
 //!
 //! The supervisor watches what a real car can see: whether a fresh, usable lane
-//! detection reached the controller (status `ok` or `one-side`, an exposure time
-//! later than the last one used — a frozen camera repeats its timestamp), and
+//! detection reached the controller (an exposure time later than the last one
+//! used — a frozen camera repeats its timestamp; measured, status `ok` or
+//! `one-side`, or predicted by the tracker from odometry), and
 //! whether the measured steering angle follows the commands (a nominal model of
 //! the servo — delay, first-order lag, rate and angle limits — predicts the angle
 //! from the commands; a deviation above `servo_mismatch_rad` for
 //! `servo_mismatch_s` is a servo fault). When no usable detection arrived for
-//! `lost_timeout_s` (a lane the tracker only predicts from odometry does not
-//! count), it brings the car to a controlled stop: the controller keeps
+//! `lost_timeout_s`, or no measured one for `predicted_timeout_s` (dead
+//! reckoning is trusted for a while: the tracker bridges a tight bend where
+//! the lines leave the view, not a camera that stays dark), it brings the car
+//! to a controlled stop: the controller keeps
 //! steering along the last reference path it got (the tracker's prediction
 //! once the measurements stop) and the speed target ramps
 //! down at `decel_mps2` to standstill. On a servo fault it brakes at the run's
 //! acceleration limit (the car cannot steer any more). The run then ends, not
 //! completed, with a [`SafeStopReport`]: the reason, the time from the onset
-//! (the last trusted detection, or the start of the servo mismatch) to
+//! (the last measured lane, or the start of the servo mismatch) to
 //! standstill, and the distance travelled blind (from the onset to standstill).
 
 use serde::{Deserialize, Serialize};
@@ -353,6 +356,10 @@ pub struct SafeStopConfig {
     pub enabled: bool,
     /// Stop when no usable lane detection arrived for this long, s (> 0).
     pub lost_timeout_s: f64,
+    /// Stop when the lane was only predicted (the tracker's odometry
+    /// prediction, status `predicted`, no line measured) for this long, s
+    /// (> 0): dead reckoning is trusted for a while, not for ever.
+    pub predicted_timeout_s: f64,
     /// Deceleration of the lane-loss stop, m/s² (> 0; at most the run's
     /// acceleration limit is applied).
     pub decel_mps2: f64,
@@ -366,12 +373,13 @@ pub struct SafeStopConfig {
 }
 
 impl Default for SafeStopConfig {
-    /// Enabled; lane lost for 0.25 s; 2 m/s²; servo deviation 0.05 rad for 0.05 s;
-    /// standstill below 0.05 m/s.
+    /// Enabled; lane lost for 0.25 s or only predicted for 0.75 s; 2 m/s²;
+    /// servo deviation 0.05 rad for 0.05 s; standstill below 0.05 m/s.
     fn default() -> Self {
         Self {
             enabled: true,
             lost_timeout_s: 0.25,
+            predicted_timeout_s: 0.75,
             decel_mps2: 2.0,
             servo_mismatch_rad: 0.05,
             servo_mismatch_s: 0.05,
@@ -385,6 +393,7 @@ impl SafeStopConfig {
     pub fn validate(&self) -> Result<(), TestbedError> {
         for (n, v) in [
             ("lost_timeout_s", self.lost_timeout_s),
+            ("predicted_timeout_s", self.predicted_timeout_s),
             ("decel_mps2", self.decel_mps2),
             ("servo_mismatch_rad", self.servo_mismatch_rad),
             ("servo_mismatch_s", self.servo_mismatch_s),
@@ -404,7 +413,8 @@ impl SafeStopConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum StopReason {
-    /// No usable lane detection for `lost_timeout_s`.
+    /// No usable lane detection for `lost_timeout_s`, or no measured one
+    /// for `predicted_timeout_s`.
     LaneLost,
     /// The steering does not follow the commands.
     ServoFault,
@@ -435,8 +445,10 @@ pub struct Supervisor {
     cfg: SafeStopConfig,
     /// Exposure time of the last detection used, s.
     last_exposure: f64,
-    /// When the last usable detection reached the controller, s.
+    /// When the last measured lane (ok / one side) reached the controller, s.
     last_trusted: f64,
+    /// When the last usable lane (measured or predicted) reached it, s.
+    last_usable: f64,
     /// Distance driven (m) at the last usable detection.
     travelled_trusted: f64,
     /// Start of the current steering deviation: (time s, distance driven m).
@@ -453,6 +465,7 @@ impl Supervisor {
             cfg,
             last_exposure: f64::NEG_INFINITY,
             last_trusted: t0,
+            last_usable: t0,
             travelled_trusted: 0.0,
             mismatch_since: None,
             report: None,
@@ -467,12 +480,22 @@ impl Supervisor {
         exposure_s > self.last_exposure
     }
 
-    /// A usable detection exposed at `exposure_s` reached the controller at
-    /// `t` (s), with `travelled` m driven so far.
+    /// A measured lane (status ok or one side) of a frame exposed at
+    /// `exposure_s` reached the controller at `t` (s), with `travelled` m
+    /// driven so far.
     pub fn trusted(&mut self, t: f64, exposure_s: f64, travelled: f64) {
         self.last_exposure = exposure_s;
         self.last_trusted = t;
+        self.last_usable = t;
         self.travelled_trusted = travelled;
+    }
+
+    /// A lane the tracker only predicted (status predicted) of a frame exposed
+    /// at `exposure_s` reached the controller at `t` (s): usable for up to
+    /// `predicted_timeout_s` after the last measured one.
+    pub fn predicted(&mut self, t: f64, exposure_s: f64) {
+        self.last_exposure = exposure_s;
+        self.last_usable = t;
     }
 
     /// One control period at `t` (s) with `travelled` m driven so far: checks the
@@ -499,7 +522,9 @@ impl Supervisor {
                 self.mismatch_since = None;
             }
         }
-        if self.report.is_none() && camera && t - self.last_trusted > self.cfg.lost_timeout_s {
+        let lost = t - self.last_usable > self.cfg.lost_timeout_s
+            || t - self.last_trusted > self.cfg.predicted_timeout_s;
+        if self.report.is_none() && camera && lost {
             self.trigger(
                 StopReason::LaneLost,
                 t,

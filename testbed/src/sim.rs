@@ -402,13 +402,15 @@ impl CameraLink {
                         self.path.is_some()
                     }
                 };
-                // Only a measured lane resets the lost timer: a lane the
-                // tracker carries on odometry alone is dead reckoning.
+                // A lane the tracker carries on odometry alone is dead
+                // reckoning: trusted for `predicted_timeout_s` only.
                 let measured = matches!(status, LaneStatus::Ok | LaneStatus::OneSide);
-                if placed && measured {
-                    supervisor.trusted(t, exposure, travelled);
-                } else if !placed {
+                if !placed {
                     lane = LaneState::Lost;
+                } else if measured {
+                    supervisor.trusted(t, exposure, travelled);
+                } else if status == LaneStatus::Predicted {
+                    supervisor.predicted(t, exposure);
                 }
             }
             self.spare.push(pts);

@@ -116,6 +116,28 @@ fn servo_faults_hold_or_ramp_at_the_rate_limit() {
 }
 
 #[test]
+fn a_predicted_lane_is_trusted_for_the_predicted_timeout_only() {
+    let cfg = SafeStopConfig::default();
+    assert!(cfg.predicted_timeout_s > cfg.lost_timeout_s);
+    let mut s = Supervisor::new(cfg, 0.0);
+    s.trusted(0.1, 0.1, 0.1); // the last measured lane
+                              // Predicted lanes every 1/30 s keep the car going past lost_timeout_s ...
+    let mut t = 0.1;
+    while t + 1.0 / 30.0 < 0.1 + cfg.predicted_timeout_s - 0.01 {
+        t += 1.0 / 30.0;
+        assert!(s.is_fresh(t));
+        s.predicted(t, t);
+        assert!(s.update(t, t, true, 0.0, 0.0).is_none(), "{t}");
+    }
+    // ... but not past predicted_timeout_s after the last measured one.
+    let t_stop = 0.1 + cfg.predicted_timeout_s + 0.01;
+    s.predicted(t_stop, t_stop);
+    let r = *s.update(t_stop, t_stop, true, 0.0, 0.0).unwrap();
+    assert_eq!(r.reason, StopReason::LaneLost);
+    assert!((r.t_onset_s - 0.1).abs() < 1e-12, "{r:?}");
+}
+
+#[test]
 fn supervisor_stops_on_lane_timeout_and_servo_mismatch_only() {
     let cfg = SafeStopConfig::default();
     let mut s = Supervisor::new(cfg, 0.0);
@@ -281,8 +303,15 @@ fn lane_loss_faults_stop_the_car_in_its_lane_on_the_straight() {
         let r = run_fault("straight", &[spec.to_string()], 3.5);
         assert_stopped_in_lane(&r, spec, StopReason::LaneLost);
         let ss = r.safe_stop.unwrap();
-        let timeout = SafeStopConfig::default().lost_timeout_s;
-        // Triggered once the lane was missing for the timeout after the fault.
+        // Triggered once the lane was missing for the timeout after the fault;
+        // black frames leave the tracker predicting from odometry, which is
+        // trusted for the longer predicted_timeout_s.
+        let d = SafeStopConfig::default();
+        let timeout = if spec.starts_with("blackout") {
+            d.predicted_timeout_s
+        } else {
+            d.lost_timeout_s
+        };
         assert!(ss.t_trigger_s >= 1.5 + timeout - 0.05, "{spec}: {ss:?}");
         assert!(ss.t_trigger_s <= 1.5 + timeout + 0.1, "{spec}: {ss:?}");
         if spec.starts_with("freeze") {

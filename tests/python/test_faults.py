@@ -18,8 +18,9 @@ def test_a_camera_blackout_ends_in_a_safe_stop_inside_the_lane() -> None:
     s = r["summary"]["controllers"][0]
     ss = s["safe_stop"]
     assert ss["reason"] == "lane-lost"
-    # Triggered once no usable frame arrived for the timeout after the onset.
-    assert 1.5 + 0.25 - 0.05 <= ss["t_trigger_s"] <= 1.5 + 0.25 + 0.1
+    # Black frames leave the tracker predicting from odometry, trusted for
+    # 0.75 s (SafeStopConfig::predicted_timeout_s) after the last measured lane.
+    assert 1.5 + 0.75 - 0.05 <= ss["t_trigger_s"] <= 1.5 + 0.75 + 0.1
     assert ss["t_onset_s"] <= ss["t_trigger_s"] <= ss["t_stopped_s"]
     assert ss["time_to_safe_stop_s"] == pytest.approx(ss["t_stopped_s"] - ss["t_onset_s"])
     # The blind distance is what the speed series covers from the onset to the end.
