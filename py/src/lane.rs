@@ -11,7 +11,7 @@
 use lanekit::camera::{CameraIntrinsics, CameraModel, Distortion};
 use lanekit::color::{self, ColorChannel};
 use lanekit::filter::{self, Combine, SecondChannel};
-use lanekit::geometry::perspective_transform;
+use lanekit::geometry::{perspective_transform, BirdsEyeGrid};
 use lanekit::pipeline::{self, PipelineConfig};
 use lanekit::search::{
     self, LaneEstimate, LaneModel, LaneStatus, Poly, SearchMethod, Side, WindowConfig,
@@ -27,6 +27,7 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
+use crate::camera::{PyCamera, PyCameraMount};
 use crate::errors::{detach, guard, input_err, Fail, LanempcError};
 
 // ---------------------------------------------------------------------------
@@ -37,6 +38,9 @@ fn err(msg: impl Into<String>) -> PyErr {
 }
 
 /// A library error on bad input as `LanempcError`.
+/// A bird's-eye grid as Python sees it: `(x_near, x_far, y_left, y_right, px_per_m)`.
+type GridTuple = (f64, f64, f64, f64, f64);
+
 fn lane_err(e: LaneError) -> PyErr {
     input_err(e)
 }
@@ -1187,6 +1191,83 @@ impl PyPipelineConfig {
         match &self.inner.geometry.birds_eye {
             BirdsEye::Homography { h, .. } => Ok(Some(mat3_to_py(py, h)?)),
             BirdsEye::Mount { .. } => Ok(None),
+        }
+    }
+
+    /// Makes the bird's-eye view metric from the camera and its pose on the
+    /// car ("mount" kind): each bird's-eye pixel is a point of the ground grid
+    /// `grid = (x_near, x_far, y_left, y_right, px_per_m)` (m ahead of the rear
+    /// axle, m left, px/m), projected through `mount` and `camera`. `camera`
+    /// describes the WORKING image (after `resize`; use `Camera.scaled`), with
+    /// its distortion. `grid=None` keeps the current grid of a "mount" view
+    /// (so the window search's pixel sizes stay right); a "homography" view
+    /// needs one. Raises `LanempcError` naming what is wrong.
+    #[pyo3(signature = (camera, mount, grid=None))]
+    fn set_birds_eye_mount(
+        &mut self,
+        camera: PyRef<'_, PyCamera>,
+        mount: PyRef<'_, PyCameraMount>,
+        grid: Option<GridTuple>,
+    ) -> PyResult<()> {
+        let grid = match (grid, &self.inner.geometry.birds_eye) {
+            (Some((x_near, x_far, y_left, y_right, px_per_m)), _) => BirdsEyeGrid {
+                x_near,
+                x_far,
+                y_left,
+                y_right,
+                px_per_m,
+            },
+            (None, BirdsEye::Mount { grid, .. }) => *grid,
+            (None, BirdsEye::Homography { .. }) => {
+                return Err(input_err(
+                    "set_birds_eye_mount: this pipeline's bird's-eye view is a homography; \
+                     pass grid=(x_near, x_far, y_left, y_right, px_per_m)",
+                ))
+            }
+        };
+        grid.validate().map_err(lane_err)?;
+        let cam = camera.inner;
+        cam.validate().map_err(lane_err)?;
+        let (w, h) = self
+            .inner
+            .geometry
+            .working_size(self.inner.input_width, self.inner.input_height);
+        if (cam.intrinsics.width, cam.intrinsics.height) != (w, h) {
+            return Err(input_err(format!(
+                "set_birds_eye_mount: the camera is {}x{} px but the working image is {w}x{h} \
+                 (scale it with Camera.scaled)",
+                cam.intrinsics.width, cam.intrinsics.height
+            )));
+        }
+        self.inner.geometry.birds_eye = BirdsEye::Mount {
+            camera: cam,
+            mount: mount.inner,
+            grid,
+        };
+        Ok(())
+    }
+
+    /// The camera, mount and grid `(x_near, x_far, y_left, y_right, px_per_m)`
+    /// of a "mount" bird's-eye view; None for a "homography" one. Read-only.
+    #[getter]
+    fn birds_eye_mount(&self) -> Option<(PyCamera, PyCameraMount, GridTuple)> {
+        match &self.inner.geometry.birds_eye {
+            BirdsEye::Mount {
+                camera,
+                mount,
+                grid,
+            } => Some((
+                PyCamera { inner: *camera },
+                PyCameraMount { inner: *mount },
+                (
+                    grid.x_near,
+                    grid.x_far,
+                    grid.y_left,
+                    grid.y_right,
+                    grid.px_per_m,
+                ),
+            )),
+            BirdsEye::Homography { .. } => None,
         }
     }
 

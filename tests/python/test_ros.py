@@ -363,3 +363,65 @@ def test_bag_replay_matches_truth_and_direct_pipeline(tmp_path) -> None:
         replay(bag, "/nope")
     with pytest.raises(Exception, match="not images"):
         replay(bag, "/camera/camera_info")
+
+
+def test_camera_info_and_mount_parameters_set_the_geometry(ctx) -> None:
+    """A camera the preset does not know: its CameraInfo plus the
+    ``camera_mount.*`` parameters give estimates that match the renderer's
+    truth; the preset's own mount is the default."""
+    cam_true = lane.Camera.pinhole(640, 480, 300.0, 305.0, 330.0, 250.0)
+    mount = lane.CameraMount(x=0.15, y=0.02, height=0.20, pitch=math.radians(27.0))
+    cfg = lane.SynthConfig.f1tenth_default()
+    cfg.road, cfg.road_start, cfg.road_end = "straight", -5.0, 100.0
+    cfg.camera, cfg.mount = cam_true, mount
+    synth = lane.SynthCamera(cfg)
+    pose = (1.0, 0.08, -0.05)
+    frame = np.asarray(synth.render(*pose))
+    truth = synth.lane_truth(*pose)
+
+    plain = lanempc_node(ctx, "plain")
+    preset_mount = lane.PipelineConfig.synthetic_f1tenth().birds_eye_mount[1]
+    assert plain.get_parameter("camera_mount.pitch").value == pytest.approx(preset_mount.pitch)
+    node = lanempc_node(
+        ctx, "mounted", **{f"camera_mount.{k}": float(getattr(mount, k)) for k in
+                           ("x", "y", "height", "roll", "pitch", "yaw")}
+    )
+    node._on_info(info_msg(cam_true))
+    plain._on_info(info_msg(cam_true))
+    est = node.core.step(frame, 1.0, 1.5, 0.0).estimate
+    assert est.status == "ok"
+    assert est.offset == pytest.approx(truth["lateral_offset"], abs=0.012)
+    assert est.heading == pytest.approx(truth["heading_error"], abs=math.radians(0.8))
+    assert est.lane_width == pytest.approx(0.8, abs=0.03)
+    # The intrinsics alone (preset mount) are not enough for this camera.
+    wrong = plain.core.step(frame, 1.0, 1.5, 0.0).estimate
+    assert wrong.status != "ok" or abs(wrong.lane_width - 0.8) > 0.05
+    # A malformed grid is refused with its reason, and the node keeps running.
+    r = node.set_parameters([Parameter("birds_eye_grid", value=[0.3, 2.3, 0.6])])[0]
+    assert not r.successful and "birds_eye_grid" in r.reason
+    r = node.set_parameters([Parameter("birds_eye_grid", value=[0.4, 2.4, 0.6, -0.6, 100.0])])[0]
+    assert r.successful
+    assert node.core.step(frame, 1.1, 1.5, 0.0).estimate.status in ("ok", "predicted")
+    for n in (plain, node):
+        n.destroy_node()
+
+
+def test_bag_replay_with_another_camera_and_its_mount(tmp_path) -> None:
+    cam_true = lane.Camera.pinhole(640, 480, 300.0, 305.0, 330.0, 250.0)
+    mount = lane.CameraMount(x=0.15, y=0.02, height=0.20, pitch=math.radians(27.0))
+    cfg = lane.SynthConfig.f1tenth_default()
+    cfg.road, cfg.road_start, cfg.road_end = "straight", -5.0, 100.0
+    cfg.camera, cfg.mount = cam_true, mount
+    synth = lane.SynthCamera(cfg)
+    poses = [(0.05 * i, 0.06, -0.02) for i in range(6)]
+    write_bag(tmp_path / "bag", [np.asarray(synth.render(*p)) for p in poses], cam_true)
+    r = replay(tmp_path / "bag", "/camera/image_raw", speed=1.5,
+               camera_info_topic="/camera/camera_info", mount=mount)
+    truth = np.array([synth.lane_truth(*p)["lateral_offset"] for p in poses])
+    assert r.status == ["ok"] * 6
+    assert np.max(np.abs(r.offset - truth)) < 0.012
+    # The bag's CameraInfo without the mount: the preset's mount, not this camera's.
+    wrong = replay(tmp_path / "bag", "/camera/image_raw", speed=1.5,
+                   camera_info_topic="/camera/camera_info")
+    ok = [i for i, s in enumerate(wrong.status) if s == "ok"]
+    assert len(ok) < 6 or np.max(np.abs(wrong.offset - truth)) > 0.02

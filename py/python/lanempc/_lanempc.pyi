@@ -730,6 +730,16 @@ class PipelineConfig:
     def birds_eye_kind(self) -> str: ...
     @property
     def homography(self) -> _F64 | None: ...
+    def set_birds_eye_mount(
+        self,
+        camera: Camera,
+        mount: CameraMount,
+        grid: tuple[float, float, float, float, float] | None = None,
+    ) -> None: ...
+    @property
+    def birds_eye_mount(
+        self,
+    ) -> tuple[Camera, CameraMount, tuple[float, float, float, float, float]] | None: ...
     @property
     def input_width(self) -> int: ...
     @input_width.setter

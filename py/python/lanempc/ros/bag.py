@@ -91,6 +91,7 @@ def replay(
     speed: float | Sequence[float] = 0.0,
     camera_info_topic: str | None = None,
     mount: lane.CameraMount | None = None,
+    grid: tuple[float, float, float, float, float] | None = None,
     limit: int | None = None,
 ) -> Replay:
     """Runs the lane pipeline over every frame of ``image_topic`` in ``bag``
@@ -101,9 +102,11 @@ def replay(
     ``PipelineConfig.synthetic_f1tenth()``); a given pipeline is used as it
     is (its tracker state carries over). ``speed``: the car's speed (m/s)
     for the speed-adaptive region of interest, one number or one per frame.
-    ``camera_info_topic``: take undistortion (and, with ``mount``, the
-    bird's-eye geometry) from the bag's first ``CameraInfo``; a config given
-    as ``pipeline`` is changed accordingly. ``limit``:
+    ``camera_info_topic``: take the camera (undistortion and the metric
+    bird's-eye geometry, with ``mount`` and ``grid``; see
+    :func:`lanempc.ros.core.apply_camera` for the defaults) from the bag's
+    first ``CameraInfo``; a config given as ``pipeline`` is changed
+    accordingly. ``limit``:
     stop after that many frames. Frames may be ``sensor_msgs/Image``
     (``bgr8``, ``rgb8``, ``mono8``, ...) or ``sensor_msgs/CompressedImage``
     (decoded with OpenCV).
@@ -131,7 +134,7 @@ def replay(
         else:
             cfg = lane.PipelineConfig.synthetic_f1tenth() if pipeline is None else pipeline
             if camera_info_topic is not None:
-                cfg = _with_camera(reader, camera_info_topic, cfg, mount)
+                cfg = _with_camera(reader, camera_info_topic, cfg, mount, grid)
             pipe = lane.LanePipeline(cfg)
         stamps: list[int] = []
         estimates: list[lane.LaneEstimate] = []
@@ -156,12 +159,16 @@ def replay(
 
 
 def _with_camera(
-    reader: Any, topic: str, cfg: lane.PipelineConfig, mount: lane.CameraMount | None
+    reader: Any,
+    topic: str,
+    cfg: lane.PipelineConfig,
+    mount: lane.CameraMount | None,
+    grid: tuple[float, float, float, float, float] | None,
 ) -> lane.PipelineConfig:
     conns = [c for c in reader.connections if c.topic == topic and c.msgtype == _INFO]
     if not conns:
         raise LanempcError(f"no CameraInfo topic {topic!r} in the bag")
     for conn, _t, raw in reader.messages(connections=conns):
-        apply_camera(cfg, camera_from_info(reader.deserialize(raw, conn.msgtype)), mount)
+        apply_camera(cfg, camera_from_info(reader.deserialize(raw, conn.msgtype)), mount, grid)
         return cfg
     raise LanempcError(f"CameraInfo topic {topic!r} holds no message")

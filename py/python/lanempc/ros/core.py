@@ -80,22 +80,45 @@ def config_fields(cfg: object) -> dict[str, Any]:
 
 
 def apply_camera(
-    pipe: lane.PipelineConfig, cam: lane.Camera, mount: lane.CameraMount | None = None
+    pipe: lane.PipelineConfig,
+    cam: lane.Camera,
+    mount: lane.CameraMount | None = None,
+    grid: tuple[float, float, float, float, float] | None = None,
 ) -> None:
-    """Makes ``pipe`` undistort with ``cam`` (a ``CameraInfo``'s camera,
-    scaled to the pipeline's input and working size).
+    """Makes ``pipe`` see through ``cam`` (a ``CameraInfo``'s camera, scaled
+    to the pipeline's input and working size):
 
-    ``mount`` (the camera's pose on the car) is accepted for the metric
-    bird's-eye geometry from camera + mount, which needs a bird's-eye setter
-    on ``PipelineConfig`` that the Python module does not have yet; until
-    then the preset's bird's-eye geometry is kept and ``mount`` is unused."""
+    - undistortion with ``cam``'s distortion (when it has any);
+    - the metric bird's-eye geometry from ``cam`` and ``mount`` (the camera's
+      pose on the car: m, rad; see ``lane.CameraMount``), on ``grid``
+      ``(x_near, x_far, y_left, y_right, px_per_m)`` (m ahead of the rear
+      axle, m left, px/m). For a pipeline whose bird's-eye view is already
+      metric ("mount" kind, e.g. ``synthetic_f1tenth``) ``mount`` and
+      ``grid`` default to the preset's, so a ``CameraInfo`` alone replaces
+      the preset's intrinsics. A "homography" pipeline (the photo presets)
+      keeps its homography unless both ``mount`` and ``grid`` are given.
+
+    Raises ``LanempcError`` for a camera, mount or grid the pipeline cannot
+    use."""
     w, h = pipe.input_width, pipe.input_height
     if (cam.width, cam.height) != (w, h):
         cam = cam.scaled(w, h)
     if pipe.resize is not None:
         cam = cam.scaled(*pipe.resize)
+    current = pipe.birds_eye_mount
+    if current is not None or (mount is not None and grid is not None):
+        if mount is None:
+            mount = current[1]  # type: ignore[index]
+        pipe.set_birds_eye_mount(cam, mount, grid)
+    elif mount is not None:
+        raise LanempcError(
+            "this pipeline's bird's-eye view is a homography: a camera mount needs a "
+            "grid (x_near, x_far, y_left, y_right, px_per_m) too"
+        )
     if np.any(np.asarray(cam.dist) != 0.0):
         pipe.set_undistort(cam.K, cam.dist)
+    else:
+        pipe.set_undistort(None)
 
 
 @dataclass

@@ -1,8 +1,10 @@
 """The lanempc ROS 2 node (rclpy): camera frames in, ``geometry_msgs/Twist`` out.
 
 Subscribes ``sensor_msgs/Image`` (``image_topic``), optionally
-``sensor_msgs/CameraInfo`` (``camera_info_topic``: undistortion; see
-:func:`lanempc.ros.core.apply_camera` for the bird's-eye geometry)
+``sensor_msgs/CameraInfo`` (``camera_info_topic``: undistortion and, with
+the ``camera_mount.*`` parameters (m, rad; default: the pipeline preset's
+mount) and ``birds_eye_grid``, the metric bird's-eye geometry; see
+:func:`lanempc.ros.core.apply_camera`)
 and ``nav_msgs/Odometry`` (``odom_topic``: measured speed and yaw rate).
 Each frame runs the lane pipeline and the chosen controller and publishes:
 
@@ -139,9 +141,13 @@ class LaneMpcNode(Node):
         for k, v in core.pipeline_config(pipe).to_dict().items():
             if isinstance(v, (bool, int, float, str)):
                 self._declare(f"pipeline.{k}", v)
-        mount = lane.CameraMount()
+        # The camera's pose on the car: the preset's own for a metric ("mount")
+        # bird's-eye view, so that a CameraInfo alone changes only intrinsics.
+        preset = core.pipeline_config(pipe).birds_eye_mount
+        mount = preset[1] if preset is not None else lane.CameraMount()
         for k in MOUNT_FIELDS:
             self._declare(f"camera_mount.{k}", float(getattr(mount, k)))
+        self._declare("birds_eye_grid", [], dynamic=True)
         name = core.controller_name(self._value("controller"))
         cfg = self._default_controller_config(name)
         for k, v in core.config_fields(cfg).items():
@@ -176,8 +182,7 @@ class LaneMpcNode(Node):
         cfg = core.CoreConfig(**{k: type(d)(values[k]) for k, d in fields.items()})
         params = core.vehicle_params(values["vehicle"], **group("vehicle"))
         pipe = core.pipeline_config(values["pipeline"], **group("pipeline"))
-        if self._camera is not None:
-            core.apply_camera(pipe, self._camera, lane.CameraMount(**group("camera_mount")))
+        self._apply_geometry(pipe, lane.CameraMount(**group("camera_mount")), values["birds_eye_grid"])
         name = core.controller_name(cfg.controller)
         default = core.config_fields(self._default_controller_config(name))
         ctrl: dict[str, Any] = {}
@@ -189,6 +194,28 @@ class LaneMpcNode(Node):
             ctrl[k] = np.reshape(v, shape).tolist() if len(shape) > 1 else v
         ctrl_cfg = core.CONTROLLERS[name][1](**ctrl)
         return core.LaneMpcCore(cfg, params, pipe, ctrl_cfg)
+
+    def _apply_geometry(self, pipe: lane.PipelineConfig, mount: lane.CameraMount, grid: Any) -> None:
+        """The bird's-eye geometry from the CameraInfo camera (or the preset's),
+        the ``camera_mount.*`` parameters and ``birds_eye_grid`` (empty: the
+        preset's grid); a homography preset keeps its homography unless
+        ``birds_eye_grid`` is set."""
+        if grid is not None and len(grid) not in (0, 5):
+            raise LanempcError(
+                "birds_eye_grid must be empty or [x_near, x_far, y_left, y_right, px_per_m] "
+                f"(m, m, m, m, px/m), got {len(grid)} values"
+            )
+        g = tuple(float(x) for x in grid) if grid else None
+        current = pipe.birds_eye_mount
+        use_mount = current is not None or g is not None
+        if self._camera is not None:
+            core.apply_camera(pipe, self._camera, mount if use_mount else None, g)  # type: ignore[arg-type]
+        elif current is not None and (mount != current[1] or g is not None):
+            pipe.set_birds_eye_mount(current[0], mount, g)  # type: ignore[arg-type]
+        elif g is not None:
+            raise LanempcError(
+                "birds_eye_grid on a homography pipeline needs the camera: publish camera_info"
+            )
 
     def _on_set(self, params: Sequence[Parameter]) -> SetParametersResult:
         values = self._values()
