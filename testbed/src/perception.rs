@@ -25,6 +25,7 @@ use lanekit::pipeline::{LanePipeline, PipelineConfig};
 use lanekit::search::{LaneEstimate, LaneStatus};
 use lanekit::synth::{SynthCamera, SynthConfig};
 use lanekit::tracker::Odometry;
+use lanekit::warp::BirdsEye;
 use rand::Rng;
 use rand_distr::{Distribution, Normal};
 
@@ -138,14 +139,41 @@ impl CameraConfig {
     /// The lane detector (or `pipeline` when set) matching
     /// [`CameraConfig::synth_for`]'s preset: `PipelineConfig::synthetic_f1tenth`,
     /// `PipelineConfig::monosim` or `PipelineConfig::synthetic_full_size`.
+    ///
+    /// Without `pipeline`, a `camera` or `mount` that replaces the preset's
+    /// replaces it in the preset pipeline's metric bird's-eye geometry too
+    /// (the car knows its own calibrated camera): the pipeline's input size
+    /// becomes the camera's, and its ground grid and window sizes stay the
+    /// preset's. A given `pipeline` is used as it is.
     pub fn pipeline_for(&self, scale: Scale, lane_width: f64) -> PipelineConfig {
-        self.pipeline
-            .clone()
-            .unwrap_or_else(|| match preset(scale, lane_width) {
-                0 => PipelineConfig::synthetic_f1tenth(),
-                1 => PipelineConfig::monosim(),
-                _ => PipelineConfig::synthetic_full_size(),
-            })
+        if let Some(p) = &self.pipeline {
+            return p.clone();
+        }
+        let mut p = match preset(scale, lane_width) {
+            0 => PipelineConfig::synthetic_f1tenth(),
+            1 => PipelineConfig::monosim(),
+            _ => PipelineConfig::synthetic_full_size(),
+        };
+        if self.camera.is_none() && self.mount.is_none() {
+            return p;
+        }
+        let synth = self.synth_for(scale, lane_width);
+        if let BirdsEye::Mount { camera, mount, .. } = &mut p.geometry.birds_eye {
+            let (w, h) = (
+                synth.camera.intrinsics.width,
+                synth.camera.intrinsics.height,
+            );
+            *mount = synth.mount;
+            // With a resize the geometry sees the resized frame; an invalid
+            // camera stays unscaled, so the pipeline's own size check names it.
+            *camera = match p.geometry.resize {
+                Some((rw, rh)) => synth.camera.scaled(rw, rh).unwrap_or(synth.camera),
+                None => synth.camera,
+            };
+            p.input_width = w;
+            p.input_height = h;
+        }
+        p
     }
 }
 
