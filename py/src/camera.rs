@@ -19,7 +19,7 @@ use numpy::{
     PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
-use pyo3::types::PyList;
+use pyo3::types::{PyDict, PyList};
 
 use crate::errors::{detach, guard, input_err, solver_err, Fail, LanempcError};
 use crate::lane::{read_img, Img};
@@ -436,6 +436,21 @@ impl PyCamera {
         self.inner.validate().map_err(lane_err)
     }
 
+    /// Pickle support: the constructor's arguments ``(K, dist, width, height)``.
+    #[allow(clippy::type_complexity)]
+    fn __getnewargs__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyAny>, Vec<f64>, u32, u32)> {
+        let k = &self.inner.intrinsics;
+        Ok((
+            self.K(py)?,
+            self.inner.distortion.to_array().to_vec(),
+            k.width,
+            k.height,
+        ))
+    }
+
     fn __repr__(&self) -> String {
         let k = &self.inner.intrinsics;
         let d = self.inner.distortion.to_array();
@@ -598,6 +613,23 @@ impl PyCameraMount {
     ) -> PyResult<Bound<'py, PyAny>> {
         let h = geometry::ground_homography(&camera.inner, &self.inner).map_err(lane_err)?;
         mat3_to_py(py, &h)
+    }
+
+    /// Pickle support: the constructor's keyword arguments.
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<((), Bound<'py, PyDict>)> {
+        let m = &self.inner;
+        let d = PyDict::new(py);
+        for (k, v) in [
+            ("x", m.x),
+            ("y", m.y),
+            ("height", m.height),
+            ("roll", m.roll),
+            ("pitch", m.pitch),
+            ("yaw", m.yaw),
+        ] {
+            d.set_item(k, v)?;
+        }
+        Ok(((), d))
     }
 
     fn __repr__(&self) -> String {

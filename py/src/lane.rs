@@ -939,7 +939,7 @@ fn draw_overlay<'py>(
 #[pyclass(module = "lanempc._lanempc", name = "PipelineConfig", from_py_object)]
 #[derive(Debug, Clone)]
 pub struct PyPipelineConfig {
-    inner: PipelineConfig,
+    pub(crate) inner: PipelineConfig,
 }
 
 fn preset(name: &str) -> PyResult<PipelineConfig> {
@@ -1244,6 +1244,48 @@ impl PyPipelineConfig {
             mount: mount.inner,
             grid,
         };
+        Ok(())
+    }
+
+    /// Makes the bird's-eye view the homography taking the 4 points `src`
+    /// (WORKING image px, after `resize`; `(4, 2)`) to the 4 points `dst`
+    /// (bird's-eye px), on a `size = (width, height)` px bird's-eye image
+    /// ("homography" kind), as `cv2.getPerspectiveTransform` and
+    /// `cv2.warpPerspective` would. Its metric scale: the bottom row is
+    /// `x_near` m ahead of the rear axle, each row up adds `m_per_row` m,
+    /// each column right subtracts `m_per_col` m from `y`, and the car's
+    /// centre line is column `center_col` (None: the middle column). The
+    /// window search works in bird's-eye pixels: set `lane_width_px_prior`
+    /// (and the margins) for the new scale. Collinear points, a bad size or
+    /// scale are a `LanempcError`.
+    #[pyo3(signature = (src, dst, size, x_near, m_per_row, m_per_col, center_col=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn set_birds_eye_points(
+        &mut self,
+        src: &Bound<'_, PyAny>,
+        dst: &Bound<'_, PyAny>,
+        size: &Bound<'_, PyAny>,
+        x_near: f64,
+        m_per_row: f64,
+        m_per_col: f64,
+        center_col: Option<f64>,
+    ) -> PyResult<()> {
+        let s = read_f64(src, "src", &[&[4, 2]])?;
+        let d = read_f64(dst, "dst", &[&[4, 2]])?;
+        let p = |v: &[f64]| [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
+        let h = perspective_transform(&p(&s), &p(&d)).map_err(lane_err)?;
+        let (width, height) = parse_dsize(size, "size")?;
+        let scale = pipeline::PixelScale {
+            x_near,
+            m_per_row,
+            m_per_col,
+            center_col,
+        };
+        let mut next = self.inner.clone();
+        next.geometry.birds_eye = BirdsEye::Homography { h, width, height };
+        next.pixel_scale = scale;
+        next.validate().map_err(lane_err)?;
+        self.inner = next;
         Ok(())
     }
 

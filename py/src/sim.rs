@@ -491,9 +491,38 @@ pub struct PySimConfig {
     /// Safe stop: no usable lane detection for this long triggers it, s (> 0).
     #[pyo3(get, set)]
     safe_stop_timeout_s: f64,
+    /// Safe stop: a lane the tracker only predicts from odometry is trusted
+    /// for this long after the last measured one, s (> 0).
+    #[pyo3(get, set)]
+    safe_stop_predicted_timeout_s: f64,
+    /// Camera: noise of the odometry handed to the lane tracker, ``(speed
+    /// fraction, yaw rate rad/s)`` standard deviations per frame interval (>= 0).
+    #[pyo3(get, set)]
+    odometry_noise: (f64, f64),
+    camera: Option<lanekit::camera::CameraModel>,
+    mount: Option<lanekit::geometry::CameraMount>,
+    pipeline: Option<lanekit::pipeline::PipelineConfig>,
+    vehicle: Option<vehicle_models::VehicleParams>,
 }
 
 impl PySimConfig {
+    /// The camera perception of these fields.
+    fn camera_config(&self) -> CameraConfig {
+        CameraConfig {
+            rate_hz: self.camera_rate_hz,
+            latency_s: self.latency_s,
+            drop_probability: self.drop_probability,
+            sensor_noise_std: self.sensor_noise_std,
+            reference_range_m: self.reference_range_m,
+            reference_points: self.reference_points,
+            odometry_noise: self.odometry_noise,
+            camera: self.camera,
+            mount: self.mount,
+            pipeline: self.pipeline.clone(),
+            ..CameraConfig::default()
+        }
+    }
+
     /// The Rust config; `LanempcError` text for an unknown name or a value out of range.
     pub(crate) fn to_rust(&self) -> Result<TbSimConfig, Fail> {
         let perception = match self.perception.trim().to_ascii_lowercase().as_str() {
@@ -502,15 +531,7 @@ impl PySimConfig {
                 noise_e_psi_std_rad: self.noise_e_psi_std_rad,
                 latency_s: self.latency_s,
             }),
-            "camera" => PerceptionConfig::Camera(CameraConfig {
-                rate_hz: self.camera_rate_hz,
-                latency_s: self.latency_s,
-                drop_probability: self.drop_probability,
-                sensor_noise_std: self.sensor_noise_std,
-                reference_range_m: self.reference_range_m,
-                reference_points: self.reference_points,
-                ..CameraConfig::default()
-            }),
+            "camera" => PerceptionConfig::Camera(self.camera_config()),
             _ => {
                 return Err(Fail::Input(format!(
                     "unknown perception {:?} (known: truth, camera)",
@@ -556,11 +577,12 @@ impl PySimConfig {
             end_margin_lane_widths: self.end_margin_lane_widths,
             steer_time_constant_s: self.steer_time_constant_s,
             steer_delay_s: self.steer_delay_s,
-            vehicle: None,
+            vehicle: self.vehicle,
             faults: testbed::faults::FaultConfig::from_specs(&self.faults).map_err(input_fail)?,
             safe_stop: testbed::faults::SafeStopConfig {
                 enabled: self.safe_stop,
                 lost_timeout_s: self.safe_stop_timeout_s,
+                predicted_timeout_s: self.safe_stop_predicted_timeout_s,
                 ..Default::default()
             },
         };
@@ -569,11 +591,8 @@ impl PySimConfig {
             // The camera knobs are checked as if the camera were selected.
             let cam = TbSimConfig {
                 perception: PerceptionConfig::Camera(CameraConfig {
-                    rate_hz: self.camera_rate_hz,
-                    drop_probability: self.drop_probability,
-                    reference_range_m: self.reference_range_m,
-                    reference_points: self.reference_points,
-                    ..CameraConfig::default()
+                    latency_s: 0.0,
+                    ..self.camera_config()
                 }),
                 ..cfg.clone()
             };
@@ -615,7 +634,13 @@ impl PySimConfig {
         reference_points = 48,
         faults = Vec::new(),
         safe_stop = true,
-        safe_stop_timeout_s = 0.25
+        safe_stop_timeout_s = 0.25,
+        safe_stop_predicted_timeout_s = 0.75,
+        odometry_noise = (0.01, 0.01),
+        camera = None,
+        mount = None,
+        pipeline = None,
+        vehicle = None
     ))]
     #[allow(clippy::too_many_arguments)]
     fn new(
@@ -642,6 +667,12 @@ impl PySimConfig {
         faults: Vec<String>,
         safe_stop: bool,
         safe_stop_timeout_s: f64,
+        safe_stop_predicted_timeout_s: f64,
+        odometry_noise: (f64, f64),
+        camera: Option<PyRef<'_, crate::camera::PyCamera>>,
+        mount: Option<PyRef<'_, crate::camera::PyCameraMount>>,
+        pipeline: Option<crate::lane::PyPipelineConfig>,
+        vehicle: Option<crate::vehicle::PyVehicleParams>,
     ) -> PyResult<Self> {
         let c = Self {
             perception: perception.to_string(),
@@ -667,9 +698,64 @@ impl PySimConfig {
             faults,
             safe_stop,
             safe_stop_timeout_s,
+            safe_stop_predicted_timeout_s,
+            odometry_noise,
+            camera: camera.map(|c| c.inner),
+            mount: mount.map(|m| m.inner),
+            pipeline: pipeline.map(|p| p.inner),
+            vehicle: vehicle.map(|v| v.inner()),
         };
         c.to_rust()?;
         Ok(c)
+    }
+
+    /// Camera: the camera model (intrinsics and distortion of the rendered
+    /// frames) replacing the preset's, or None.
+    #[getter]
+    fn camera(&self) -> Option<crate::camera::PyCamera> {
+        self.camera.map(|inner| crate::camera::PyCamera { inner })
+    }
+    #[setter]
+    fn set_camera(&mut self, v: Option<PyRef<'_, crate::camera::PyCamera>>) {
+        self.camera = v.map(|c| c.inner);
+    }
+
+    /// Camera: the camera's pose on the car (relative to the REAR AXLE: m,
+    /// rad) replacing the preset's, or None.
+    #[getter]
+    fn mount(&self) -> Option<crate::camera::PyCameraMount> {
+        self.mount
+            .map(|inner| crate::camera::PyCameraMount { inner })
+    }
+    #[setter]
+    fn set_mount(&mut self, v: Option<PyRef<'_, crate::camera::PyCameraMount>>) {
+        self.mount = v.map(|m| m.inner);
+    }
+
+    /// Camera: the lane pipeline (a copy) replacing the preset that matches
+    /// the default camera, or None. With a ``camera`` or ``mount`` that is
+    /// not the preset's, give a pipeline whose bird's-eye geometry matches
+    /// them (``PipelineConfig.set_birds_eye_mount``).
+    #[getter]
+    fn pipeline(&self) -> Option<crate::lane::PyPipelineConfig> {
+        self.pipeline
+            .clone()
+            .map(|inner| crate::lane::PyPipelineConfig { inner })
+    }
+    #[setter]
+    fn set_pipeline(&mut self, v: Option<crate::lane::PyPipelineConfig>) {
+        self.pipeline = v.map(|p| p.inner);
+    }
+
+    /// The car (plant and every controller's model) replacing the
+    /// scenario's, or None.
+    #[getter]
+    fn vehicle(&self) -> Option<crate::vehicle::PyVehicleParams> {
+        self.vehicle.map(Into::into)
+    }
+    #[setter]
+    fn set_vehicle(&mut self, v: Option<crate::vehicle::PyVehicleParams>) {
+        self.vehicle = v.map(|p| p.inner());
     }
 
     /// Checks every field's range (``LanempcError`` naming the field).
@@ -716,8 +802,20 @@ impl PySimConfig {
             reference_points,
             faults,
             safe_stop,
-            safe_stop_timeout_s
+            safe_stop_timeout_s,
+            safe_stop_predicted_timeout_s,
+            odometry_noise
         );
+        if self.pipeline.is_some() {
+            return Err(input_err(
+                "a SimConfig with a pipeline cannot be pickled (Ray, multiprocessing): leave \
+                 pipeline=None and set camera/mount; the preset pipeline follows them",
+            ));
+        }
+        d.set_item("camera", self.camera())?;
+        d.set_item("mount", self.mount())?;
+        d.set_item("pipeline", self.pipeline())?;
+        d.set_item("vehicle", self.vehicle())?;
         Ok(((), d))
     }
 
@@ -735,7 +833,8 @@ impl PySimConfig {
              latency_s={:?}, noise_e_y_std_m={:?}, noise_e_psi_std_rad={:?}, \
              camera_rate_hz={:?}, drop_probability={:?}, sensor_noise_std={:?}, \
              reference_range_m={}, reference_points={}, faults={:?}, safe_stop={}, \
-             safe_stop_timeout_s={:?})",
+             safe_stop_timeout_s={:?}, safe_stop_predicted_timeout_s={:?}, \
+             odometry_noise={:?}, camera={}, mount={}, pipeline={}, vehicle={})",
             self.perception,
             self.control_rate_hz,
             self.plant_rate_hz,
@@ -760,6 +859,14 @@ impl PySimConfig {
             self.faults,
             if self.safe_stop { "True" } else { "False" },
             self.safe_stop_timeout_s,
+            self.safe_stop_predicted_timeout_s,
+            self.odometry_noise,
+            self.camera.map_or("None".into(), |c| format!("{c:?}")),
+            self.mount.map_or("None".into(), |m| format!("{m:?}")),
+            self.pipeline
+                .as_ref()
+                .map_or("None".into(), |p| format!("{p:?}")),
+            self.vehicle.map_or("None".into(), |v| format!("{v:?}")),
         )
     }
 }
@@ -821,7 +928,7 @@ fn run_one(
     let dt = 1.0 / cfg.control_rate_hz;
     let mut ctrl = controllers::build_for(
         kind,
-        &sc.vehicle(),
+        &cfg.vehicle_for(sc),
         v_nom,
         dt,
         knobs.unwrap_or(kind.tuned_knobs()),

@@ -190,14 +190,31 @@ fn verr(e: VehicleError) -> PyErr {
 
 // ------------------------------------------------------------ VehicleParams
 
+/// A preset by name (`f1tenth`, `ford_escort`, `bmw_320i`, `vw_vanagon`;
+/// case and `-`/`_` do not matter).
+fn preset_params(name: &str) -> PyResult<VehicleParams> {
+    match name.trim().to_ascii_lowercase().replace('-', "_").as_str() {
+        "f1tenth" => Ok(VehicleParams::f1tenth()),
+        "ford_escort" => Ok(VehicleParams::ford_escort()),
+        "bmw_320i" => Ok(VehicleParams::bmw_320i()),
+        "vw_vanagon" => Ok(VehicleParams::vw_vanagon()),
+        _ => Err(crate::errors::LanempcError::new_err(format!(
+            "unknown VehicleParams base {name:?} (known: f1tenth, ford_escort, bmw_320i, vw_vanagon)"
+        ))),
+    }
+}
+
 /// Physical and actuator parameters of a vehicle (single-track abstraction).
 ///
 /// SI units: kg, m, s, N; angles in rad, positive left. Build with the
 /// presets (`VehicleParams.f1tenth()`, `.ford_escort()`, `.bmw_320i()`,
-/// `.vw_vanagon()`) or with keyword arguments: every field not given takes
-/// the f1tenth value, except the per-axle cornering stiffnesses, which (when
-/// not given) are derived from `mu`, `c_sf`, `c_sr` and the static axle
-/// loads: `C_f = mu c_sf m g l_r / L`, `C_r = mu c_sr m g l_f / L`.
+/// `.vw_vanagon()`) or with keyword arguments on a named preset base:
+/// `VehicleParams(base="ford_escort", mass=1200.0)`. Every field not given
+/// takes the base's value, except the per-axle cornering stiffnesses, which
+/// (when not given) are derived from `mu`, `c_sf`, `c_sr` and the static axle
+/// loads: `C_f = mu c_sf m g l_r / L`, `C_r = mu c_sr m g l_f / L`. Without
+/// `base` the base is f1tenth, and giving some fields but not all warns
+/// (`UserWarning`) that the others were taken from the 1:10 car.
 /// Fields are read/write attributes; `validate()` checks them.
 #[pyclass(
     module = "lanempc._lanempc",
@@ -316,13 +333,15 @@ pub(crate) fn params_or_default(p: Option<PyVehicleParams>) -> VehicleParams {
 #[pymethods]
 impl PyVehicleParams {
     #[new]
-    #[pyo3(signature = (*, mass=None, yaw_inertia=None, l_f=None, l_r=None, track_width=None,
+    #[pyo3(signature = (*, base=None, mass=None, yaw_inertia=None, l_f=None, l_r=None, track_width=None,
         width=None, length=None, mu=None, c_sf=None, c_sr=None, cornering_stiffness_front=None,
         cornering_stiffness_rear=None, cog_height=None, steer_min=None, steer_max=None,
         steer_rate_min=None, steer_rate_max=None, v_min=None, v_max=None, v_switch=None,
         accel_max=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
+        py: Python<'_>,
+        base: Option<&str>,
         mass: Option<f64>,
         yaw_inertia: Option<f64>,
         l_f: Option<f64>,
@@ -344,10 +363,15 @@ impl PyVehicleParams {
         v_max: Option<f64>,
         v_switch: Option<f64>,
         accel_max: Option<f64>,
-    ) -> Self {
-        let mut p = VehicleParams::f1tenth();
+    ) -> PyResult<Self> {
+        let mut p = match base {
+            None => VehicleParams::f1tenth(),
+            Some(b) => preset_params(b)?,
+        };
+        let mut given = usize::from(cornering_stiffness_front.is_some())
+            + usize::from(cornering_stiffness_rear.is_some());
         macro_rules! set {
-            ($($f:ident),*) => { $(if let Some(v) = $f { p.$f = v; })* };
+            ($($f:ident),*) => { $(if let Some(v) = $f { p.$f = v; given += 1; })* };
         }
         set!(
             mass,
@@ -373,7 +397,22 @@ impl PyVehicleParams {
         let (cf, cr) = p.derived_cornering_stiffness();
         p.cornering_stiffness_front = cornering_stiffness_front.unwrap_or(cf);
         p.cornering_stiffness_rear = cornering_stiffness_rear.unwrap_or(cr);
-        p.into()
+        const FIELDS: usize = 21;
+        if base.is_none() && given > 0 && given < FIELDS {
+            let msg = format!(
+                "VehicleParams: the {} fields not given take the f1tenth (1:10 car) values; \
+                 pass base=\"f1tenth\" (or another preset) to say so",
+                FIELDS - given
+            );
+            let msg = std::ffi::CString::new(msg).unwrap_or_default();
+            PyErr::warn(
+                py,
+                &py.get_type::<pyo3::exceptions::PyUserWarning>(),
+                &msg,
+                1,
+            )?;
+        }
+        Ok(p.into())
     }
 
     /// The F1TENTH 1:10 car (f1tenth_gym parameters; track width 0.2 m nominal).
@@ -431,6 +470,11 @@ impl PyVehicleParams {
             d.set_item(k, v)?;
         }
         Ok(d)
+    }
+
+    /// Pickle support: every field as a keyword argument.
+    fn __getnewargs_ex__<'py>(&self, py: Python<'py>) -> PyResult<((), Bound<'py, PyDict>)> {
+        Ok(((), self.to_dict(py)?))
     }
 
     fn __repr__(&self) -> String {

@@ -314,6 +314,11 @@ struct SimArgs {
     /// Stop when no usable lane detection arrived for this long, s (> 0).
     #[arg(long, value_name = "S", default_value_t = testbed::faults::SafeStopConfig::default().lost_timeout_s)]
     safe_stop_timeout: f64,
+
+    /// Stop when no measured lane arrived for this long, s (> 0): a lane the
+    /// tracker only predicts from odometry is trusted that long.
+    #[arg(long, value_name = "S", default_value_t = testbed::faults::SafeStopConfig::default().predicted_timeout_s)]
+    safe_stop_predicted_timeout: f64,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -491,6 +496,7 @@ fn sim_config(
         safe_stop: testbed::faults::SafeStopConfig {
             enabled: !s.no_safe_stop,
             lost_timeout_s: s.safe_stop_timeout,
+            predicted_timeout_s: s.safe_stop_predicted_timeout,
             ..Default::default()
         },
         ..SimConfig::default()

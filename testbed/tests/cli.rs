@@ -404,6 +404,20 @@ fn bad_arguments_fail_with_a_helpful_message() {
         1,
         &["duration"],
     );
+    fails(
+        &[
+            "run",
+            "--scenario",
+            "straight",
+            "--controller",
+            "mpc",
+            "--perception",
+            "truth",
+            "--safe-stop-predicted-timeout=0",
+        ],
+        1,
+        &["predicted_timeout_s"],
+    );
     fails(&["list", "--jobs", "0"], 2, &["--jobs", "1..="]);
     fails(
         &[

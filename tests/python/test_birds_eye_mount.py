@@ -129,3 +129,29 @@ def test_bad_geometry_is_a_clear_error(camera, grid, what) -> None:
     with pytest.raises(LanempcError, match=what):
         cfg.set_birds_eye_mount(camera, OTHER_MOUNT, grid)
     assert cfg.birds_eye_mount == before  # nothing changed
+
+
+def test_four_points_give_the_same_metric_view() -> None:
+    """Four ground points seen through the other camera (their pixels from
+    the camera model) and their places on the preset's ground grid: the
+    homography view they define reads the renderer's truth as well as the
+    camera + mount view."""
+    cv2 = pytest.importorskip("cv2")
+    x_near, x_far, y_left, y_right, ppm = lane.PipelineConfig.synthetic_f1tenth().birds_eye_mount[2]  # type: ignore[index]
+    ground = np.array([[0.7, 0.35], [0.7, -0.35], [2.2, 0.6], [2.2, -0.6]])
+    src = OTHER_MOUNT.ground_to_pixel(OTHER_CAMERA, ground)
+    dst = np.column_stack([(y_left - ground[:, 1]) * ppm - 0.5, (x_far - ground[:, 0]) * ppm - 0.5])
+    size = (round((y_left - y_right) * ppm), round((x_far - x_near) * ppm))
+    cfg = lane.PipelineConfig.synthetic_f1tenth()
+    cfg.set_birds_eye_points(src, dst, size, x_near + 0.5 / ppm, 1 / ppm, 1 / ppm, y_left * ppm - 0.5)
+    assert cfg.birds_eye_kind == "homography" and cfg.birds_eye_size == size
+    # The homography is OpenCV's for the same points.
+    want = cv2.getPerspectiveTransform(src.astype(np.float32), dst.astype(np.float32))
+    assert np.allclose(cfg.homography, want, rtol=1e-5, atol=1e-6)
+    off, head, width = errors(cfg)
+    assert off < 0.012 and head < math.radians(0.8) and width < 0.03, (off, head, width)
+    with pytest.raises(LanempcError, match="collinear"):
+        cfg.set_birds_eye_points([[0, 0], [1, 1], [2, 2], [0, 5]], dst, size, 0.4, 0.01, 0.01)
+    with pytest.raises(LanempcError, match="pixel_scale"):
+        cfg.set_birds_eye_points(src, dst, size, 0.4, -0.01, 0.01)
+    assert cfg.birds_eye_kind == "homography" and np.allclose(cfg.homography, want, rtol=1e-5)

@@ -32,6 +32,23 @@ def test_a_camera_blackout_ends_in_a_safe_stop_inside_the_lane() -> None:
     assert s["lane_departures"] == 0 and v[-1] < 0.2
 
 
+def test_the_predicted_lane_timeout_sets_the_trigger() -> None:
+    # The same blackout with a shorter trust in the odometry-carried lane: the
+    # stop comes that much earlier (the 0.25 s usable-lane rule does not fire
+    # first, as the predicted lane counts as usable).
+    cfg = tb.SimConfig(
+        perception="camera",
+        duration_s=3.5,
+        faults=["blackout:1.5:1"],
+        safe_stop_predicted_timeout_s=0.4,
+    )
+    ss = tb.run("straight", "mpc", cfg)["summary"]["controllers"][0]["safe_stop"]
+    assert ss["reason"] == "lane-lost"
+    assert 1.5 + 0.4 - 0.05 <= ss["t_trigger_s"] <= 1.5 + 0.4 + 0.1
+    with pytest.raises(lanempc.LanempcError, match="predicted_timeout_s"):
+        tb.SimConfig(safe_stop_predicted_timeout_s=0.0)
+
+
 def test_without_the_safe_stop_the_same_fault_runs_on() -> None:
     cfg = tb.SimConfig(
         perception="camera", duration_s=3.5, faults=["blackout:1.5:1"], safe_stop=False
@@ -57,7 +74,13 @@ def test_bad_fault_specs_are_lanempc_errors(faults: list[str], perception: str) 
 
 
 def test_fault_fields_round_trip() -> None:
-    c = tb.SimConfig(faults=["latency:1:0.5:0.2"], safe_stop=False, safe_stop_timeout_s=0.4)
+    c = tb.SimConfig(
+        faults=["latency:1:0.5:0.2"],
+        safe_stop=False,
+        safe_stop_timeout_s=0.4,
+        safe_stop_predicted_timeout_s=1.5,
+    )
     assert eval(repr(c), {"SimConfig": tb.SimConfig}) == c
     assert pickle.loads(pickle.dumps(c)) == c
     assert (c.faults, c.safe_stop, c.safe_stop_timeout_s) == (["latency:1:0.5:0.2"], False, 0.4)
+    assert c.safe_stop_predicted_timeout_s == 1.5

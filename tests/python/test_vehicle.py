@@ -36,21 +36,44 @@ def test_presets_and_kwargs() -> None:
     p = VehicleParams.f1tenth()
     assert p == VehicleParams()
     assert p.wheelbase == pytest.approx(0.15875 + 0.17145)
-    q = VehicleParams(mass=7.48)
+    q = VehicleParams(base="f1tenth", mass=7.48)
     # Stiffnesses not given are derived from the loads: linear in the mass.
     assert q.cornering_stiffness_front == pytest.approx(2 * p.cornering_stiffness_front)
-    assert VehicleParams(cornering_stiffness_front=1.0).cornering_stiffness_front == 1.0
+    assert VehicleParams(base="f1tenth", cornering_stiffness_front=1.0).cornering_stiffness_front == 1.0
     d = VehicleParams.bmw_320i().to_dict()
     assert d["mass"] == pytest.approx(1093.2952334674046) and len(d) == 21
     assert "VehicleParams(mass=3.74" in repr(p)
     with pytest.raises(lanempc.LanempcError, match="mass"):
-        VehicleParams(mass=-1.0).validate()
+        VehicleParams(base="f1tenth", mass=-1.0).validate()
     with pytest.raises(lanempc.LanempcError, match="mass"):
-        SingleTrack(VehicleParams(mass=float("nan")))
+        SingleTrack(VehicleParams(base="f1tenth", mass=float("nan")))
     bad = VehicleParams()
     bad.l_f = 0.0
     with pytest.raises(lanempc.LanempcError, match="l_f"):
         bad.validate()
+
+
+def test_base_preset_and_the_warning_for_silent_defaults() -> None:
+    # A named base: the fields not given are that car's.
+    e = VehicleParams(base="ford_escort", mass=1200.0)
+    ref = VehicleParams.ford_escort()
+    assert e.mass == 1200.0 and e.l_f == ref.l_f and e.steer_max == ref.steer_max
+    assert VehicleParams(base="BMW-320i") == VehicleParams.bmw_320i()
+    with pytest.raises(lanempc.LanempcError, match="known: f1tenth"):
+        VehicleParams(base="tesla")
+    # No base and only some fields: the f1tenth values are said out loud.
+    with pytest.warns(UserWarning, match="20 fields not given take the f1tenth"):
+        VehicleParams(mass=1200.0)
+    # Every field given (the repr, pickling) or none: nothing to warn about.
+    import pickle
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        VehicleParams()
+        full = eval(repr(ref), {"VehicleParams": VehicleParams})
+        assert full == ref
+        assert pickle.loads(pickle.dumps(ref)) == ref
 
 
 @pytest.mark.parametrize("case", DATA["derivatives"], ids=lambda c: f"{c['model']}-{c['preset']}-{c['kind']}")

@@ -25,7 +25,7 @@ from typing import final
 
 @final
 class VehicleParams:
-    """Vehicle parameters (SI units, rad); kwargs override the f1tenth values."""
+    """Vehicle parameters (SI units, rad); kwargs override the ``base`` preset's values (f1tenth by default, with a warning)."""
 
     mass: float
     yaw_inertia: float
@@ -51,6 +51,7 @@ class VehicleParams:
     def __new__(
         cls,
         *,
+        base: str | None = None,
         mass: float | None = None,
         yaw_inertia: float | None = None,
         l_f: float | None = None,
@@ -87,6 +88,7 @@ class VehicleParams:
     def understeer_gradient(self) -> float: ...
     def validate(self) -> None: ...
     def to_dict(self) -> dict[str, float]: ...
+    def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, float]]: ...
     def __eq__(self, value: object, /) -> bool: ...
 
 @final
@@ -730,6 +732,16 @@ class PipelineConfig:
     def birds_eye_kind(self) -> str: ...
     @property
     def homography(self) -> _F64 | None: ...
+    def set_birds_eye_points(
+        self,
+        src: npt.ArrayLike,
+        dst: npt.ArrayLike,
+        size: tuple[int, int],
+        x_near: float,
+        m_per_row: float,
+        m_per_col: float,
+        center_col: float | None = None,
+    ) -> None: ...
     def set_birds_eye_mount(
         self,
         camera: Camera,
@@ -1040,6 +1052,7 @@ class Camera:
     def distort_points(self, pixels: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
     def scaled(self, width: int, height: int) -> Camera: ...
     def validate(self) -> None: ...
+    def __getnewargs__(self) -> tuple[npt.NDArray[np.float64], list[float], int, int]: ...
 
 @final
 class CameraMount:
@@ -1065,6 +1078,7 @@ class CameraMount:
     def ground_to_pixel(self, camera: Camera, points: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
     def pixel_to_ground(self, camera: Camera, pixels: npt.ArrayLike) -> npt.NDArray[np.float64]: ...
     def ground_homography(self, camera: Camera) -> npt.NDArray[np.float64]: ...
+    def __getnewargs_ex__(self) -> tuple[tuple[()], dict[str, float]]: ...
 
 @final
 class SynthConfig:
@@ -1292,6 +1306,12 @@ class SimConfig:
     faults: list[str]
     safe_stop: bool
     safe_stop_timeout_s: float
+    safe_stop_predicted_timeout_s: float
+    odometry_noise: tuple[float, float]
+    camera: Camera | None
+    mount: CameraMount | None
+    pipeline: PipelineConfig | None
+    vehicle: VehicleParams | None
     def __new__(
         cls,
         *,
@@ -1318,6 +1338,12 @@ class SimConfig:
         faults: list[str] = ...,
         safe_stop: bool = True,
         safe_stop_timeout_s: float = 0.25,
+        safe_stop_predicted_timeout_s: float = 0.75,
+        odometry_noise: tuple[float, float] = ...,
+        camera: Camera | None = None,
+        mount: CameraMount | None = None,
+        pipeline: PipelineConfig | None = None,
+        vehicle: VehicleParams | None = None,
     ) -> SimConfig: ...
     def validate(self) -> None: ...
     def copy(self) -> SimConfig: ...
