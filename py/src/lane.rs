@@ -1738,6 +1738,11 @@ const FIELDS: &[&str] = &[
 /// the car points left of the lane), `curvature` (1/m, positive = bends left),
 /// `lane_width` (m). Lines `left`, `right`, `center` are polynomial
 /// coefficients of `y(x)` (m) in increasing power, or None.
+///
+/// The origin is the REAR AXLE; the controllers (`mpc.Mpc`, `Pid`,
+/// `Stanley`, `PurePursuit`, `Lqr`) take the car's state at its CoG, `l_r`
+/// ahead. `lane.center_path(estimate, x, y, yaw)` gives the centre line as
+/// a world-frame `vehicle.Path` for them.
 #[pyclass(module = "lanempc._lanempc", name = "LaneEstimate", frozen)]
 #[derive(Debug, Clone)]
 pub struct PyLaneEstimate {
@@ -1755,7 +1760,8 @@ fn status_name(s: LaneStatus) -> &'static str {
 
 #[pymethods]
 impl PyLaneEstimate {
-    /// Detection status: "ok", "one_side" or "lost".
+    /// Detection status: "ok", "one_side", "predicted" (carried by the
+    /// tracker's motion model alone) or "lost".
     #[getter]
     fn status(&self) -> &'static str {
         status_name(self.inner.status)
@@ -1829,7 +1835,10 @@ impl PyLaneEstimate {
 
     /// The centre line as a circular arc relative to the vehicle origin:
     /// dict with `offset` (m, origin left of the arc +), `heading` (rad, the
-    /// arc's tangent at the foot of the perpendicular from the origin) and
+    /// direction of the arc's tangent at the foot of the perpendicular from
+    /// the origin, in the vehicle frame, left +: the LANE's heading seen from
+    /// the car, so about `-LaneEstimate.heading`, which is the car's heading
+    /// relative to the lane) and
     /// `curvature` (1/m, left +); None when the lane model is "polynomial",
     /// the arc fit failed its checks, or the lane is lost.
     #[getter]
@@ -1850,6 +1859,9 @@ impl PyLaneEstimate {
     /// `full=True`. On an arc centre line the points lie exactly on the arc
     /// (past a bend's extreme in x they continue along it, so x is then the
     /// sample's true x). `(0, 2|4)` when there is no centre line (lost).
+    /// `s_max` is the span sampled from `x0` (not an end point); the Rust
+    /// `LaneEstimate::sample_center(x0, ds, out)` takes `x0` first and fills
+    /// a buffer instead.
     #[pyo3(signature = (s_max, ds, x0=0.0, full=false))]
     fn sample_center<'py>(
         &self,

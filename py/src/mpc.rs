@@ -205,7 +205,7 @@ impl PyDiagnostics {
 }
 
 /// Runs one controller step with the GIL released.
-fn run_step<C: Controller + Send>(
+pub(crate) fn run_step<C: Controller + Send + ?Sized>(
     py: Python<'_>,
     ctrl: &mut C,
     state: &PyVehicleState,

@@ -1026,6 +1026,102 @@ fn run<'py>(
     guard(|| run_dict(py, &done.run, &done.summary_json))
 }
 
+/// A controller exactly as the testbed builds it for a run (the tuned
+/// knobs, the gains scaled to the car's size, the MPC told about the servo),
+/// from :func:`controller`. ``step(state, path, dt)`` returns ``(Command,
+/// Diagnostics)`` like ``mpc.Mpc.step``: ``state`` at the car's CoG (world
+/// x, y in m, yaw in rad; as every controller here), ``path`` the reference
+/// in the world frame.
+#[pyclass(module = "lanempc._lanempc", name = "Controller")]
+pub struct PyTunedController {
+    // A Mutex only to make the class Sync (pyo3 needs it); `&mut self`
+    // reaches the controller through `get_mut`, without locking.
+    inner: std::sync::Mutex<Box<dyn mpc_core::Controller + Send>>,
+    kind: ControllerKind,
+    knobs: [f64; 2],
+}
+
+#[pymethods]
+impl PyTunedController {
+    /// The controller's name (``"mpc"``, ``"pid"``, ``"stanley"``,
+    /// ``"pure-pursuit"``, ``"lqr"``).
+    #[getter]
+    fn name(&self) -> &'static str {
+        self.kind.name()
+    }
+
+    /// The two tuning knob factors it was built with (see :func:`knob_names`).
+    #[getter]
+    fn knobs(&self) -> (f64, f64) {
+        (self.knobs[0], self.knobs[1])
+    }
+
+    /// One control step: ``state`` (CoG), ``path`` (world frame), ``dt``
+    /// (s, > 0). The GIL is released during the step.
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        state: crate::vehicle::PyVehicleState,
+        path: PyRef<'_, crate::vehicle::PyPath>,
+        dt: f64,
+    ) -> PyResult<(crate::mpc::PyCommand, crate::mpc::PyDiagnostics)> {
+        let ctrl = self
+            .inner
+            .get_mut()
+            .map_err(|_| input_err("the controller was poisoned by an earlier panic"))?;
+        crate::mpc::run_step(py, &mut **ctrl, &state, &path, dt)
+    }
+
+    /// Clears the internal state (integrators, plans, in-flight commands).
+    fn reset(&mut self) {
+        if let Ok(c) = self.inner.get_mut() {
+            c.reset();
+        }
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Controller(name={:?}, knobs=({:?}, {:?}))",
+            self.kind.name(),
+            self.knobs[0],
+            self.knobs[1]
+        )
+    }
+}
+
+/// The controller ``controller`` as :func:`run` builds it for ``scenario``
+/// with ``config``: the scenario's car (or ``config.vehicle``), its nominal
+/// speed, the control period ``1 / config.control_rate_hz``, the servo of
+/// ``config`` and the tuned knobs (or ``knobs``). Drive it in your own loop
+/// to compare with the testbed's.
+#[pyfunction]
+#[pyo3(signature = (controller, scenario, config = None, knobs = None))]
+fn controller<'py>(
+    controller: &str,
+    scenario: &Bound<'py, PyAny>,
+    config: Option<&Bound<'py, PySimConfig>>,
+    knobs: Option<Vec<f64>>,
+) -> PyResult<PyTunedController> {
+    let sc = scenario_arg(scenario)?;
+    let kind = parse_controller(controller)?;
+    let cfg = config_arg(config)?;
+    let knobs = knobs_arg(knobs)?.unwrap_or(kind.tuned_knobs());
+    let inner = controllers::build_for(
+        kind,
+        &cfg.vehicle_for(&sc),
+        cfg.nominal_speed(&sc),
+        1.0 / cfg.control_rate_hz,
+        knobs,
+        controllers::Servo::of(&cfg),
+    )
+    .map_err(input_err)?;
+    Ok(PyTunedController {
+        inner: std::sync::Mutex::new(inner),
+        kind,
+        knobs,
+    })
+}
+
 /// Runs several controllers on one scenario (in parallel, the GIL
 /// released) and compares them, as ``testbed compare``.
 ///
@@ -1272,6 +1368,8 @@ fn tuned_knobs(controller: &str) -> PyResult<(f64, f64)> {
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
     m.add_class::<PySimConfig>()?;
+    m.add_class::<PyTunedController>()?;
+    m.add_function(wrap_pyfunction!(controller, m)?)?;
     m.add_function(wrap_pyfunction!(scenarios, m)?)?;
     m.add_function(wrap_pyfunction!(controller_names, m)?)?;
     m.add_function(wrap_pyfunction!(knob_names, m)?)?;

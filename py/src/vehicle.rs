@@ -502,7 +502,10 @@ impl PyVehicleParams {
 /// frame (ISO): v forward and v_y left in m/s, yaw_rate in rad/s
 /// (counter-clockwise positive), steer the current front-wheel angle in rad
 /// (positive left). The position is the plant's reference point (the CoG for
-/// the single-track model).
+/// the single-track model). Every controller in `lanempc.mpc` (`Mpc`, `Pid`,
+/// `Stanley`, `PurePursuit`, `Lqr`) reads it as the CoG; the lane estimate
+/// and `KinematicBicycle` use the rear axle: CoG = rear axle + `l_r (cos
+/// yaw, sin yaw)`.
 #[pyclass(
     module = "lanempc._lanempc",
     name = "VehicleState",

@@ -256,7 +256,7 @@ pub fn build(
     vehicle: &VehicleParams,
     v_ref: f64,
     dt: f64,
-) -> Result<Box<dyn Controller>, TestbedError> {
+) -> Result<Box<dyn Controller + Send>, TestbedError> {
     build_with(kind, vehicle, v_ref, dt, kind.tuned_knobs())
 }
 
@@ -269,7 +269,7 @@ pub fn build_with(
     v_ref: f64,
     dt: f64,
     knobs: [f64; 2],
-) -> Result<Box<dyn Controller>, TestbedError> {
+) -> Result<Box<dyn Controller + Send>, TestbedError> {
     build_for(kind, vehicle, v_ref, dt, knobs, Servo::default())
 }
 
@@ -282,7 +282,7 @@ pub fn build_for(
     dt: f64,
     knobs: [f64; 2],
     servo: Servo,
-) -> Result<Box<dyn Controller>, TestbedError> {
+) -> Result<Box<dyn Controller + Send>, TestbedError> {
     for (name, v) in [
         ("servo time constant", servo.time_constant_s),
         ("servo delay", servo.delay_s),

@@ -93,7 +93,7 @@ class VehicleParams:
 
 @final
 class VehicleState:
-    """Measured state: world x, y (m), yaw (rad); v, v_y (m/s), yaw_rate (rad/s), steer (rad)."""
+    """Measured state: world x, y (m, the CoG for every controller), yaw (rad); v, v_y (m/s), yaw_rate (rad/s), steer (rad)."""
 
     x: float
     y: float
@@ -888,7 +888,7 @@ class PipelineConfig:
 
 @final
 class LaneEstimate:
-    """The lane in the vehicle frame (x forward, y left; m, rad; left positive)."""
+    """The lane in the vehicle frame (x forward, y left; m, rad; left positive; origin under the rear axle)."""
 
     @property
     def status(self) -> str: ...
@@ -1355,6 +1355,23 @@ def scenarios() -> list[str]: ...
 def controllers() -> list[str]: ...
 def knob_names(controller: str) -> tuple[str, str]: ...
 def tuned_knobs(controller: str) -> tuple[float, float]: ...
+@final
+class Controller:
+    """A controller as the testbed builds it for a run (from :func:`controller`)."""
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def knobs(self) -> tuple[float, float]: ...
+    def step(self, state: VehicleState, path: Path, dt: float) -> tuple[Command, Diagnostics]: ...
+    def reset(self) -> None: ...
+
+def controller(
+    controller: str,
+    scenario: Scenario | str,
+    config: SimConfig | None = None,
+    knobs: Sequence[float] | None = None,
+) -> Controller: ...
 def run(
     scenario: Scenario | str,
     controller: str = "mpc",

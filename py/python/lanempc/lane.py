@@ -19,7 +19,13 @@ The camera model, calibration and synthetic camera are re-exported here from
 :mod:`lanempc._lane_camera`.
 """
 
+import math
+
+import numpy as np
+
 from lanempc import _lane_camera
+from lanempc._lanempc import LanempcError
+from lanempc._lanempc import Path as _Path
 from lanempc._lane_camera import *  # noqa: F401,F403  (camera, calibration, synthetic camera)
 from lanempc._lanempc import (
     LaneEstimate,
@@ -47,6 +53,7 @@ from lanempc._lanempc import (
 )
 
 __all__: list[str] = [
+    "center_path",
     "PipelineConfig",
     "LanePipeline",
     "LaneEstimate",
@@ -86,3 +93,33 @@ __all__: list[str] = [
     "read_camera_info",
 ]
 assert set(_lane_camera.__all__) <= set(__all__)
+
+
+def center_path(
+    estimate: LaneEstimate,
+    x: float = 0.0,
+    y: float = 0.0,
+    yaw: float = 0.0,
+    length: float = 3.0,
+    ds: float = 0.05,
+    x0: float = 0.0,
+) -> _Path:
+    """The estimate's centre line as a world-frame ``vehicle.Path`` for a
+    controller.
+
+    The estimate is in the vehicle frame of the frame's time, origin on the
+    ground under the REAR AXLE centre (x forward, y left, m). ``(x, y, yaw)``
+    is that rear-axle pose in the world (m, m, rad counter-clockwise from
+    +x); with the defaults the world frame is that vehicle frame. The line
+    is sampled from ``x0`` m ahead over ``length`` m every ``ds`` m
+    (``LaneEstimate.sample_center(length, ds, x0)``). Note: every controller
+    here takes the car's state at its CoG, ``l_r`` ahead of the rear axle:
+    ``VehicleState(x=x + l_r cos(yaw), y=y + l_r sin(yaw), yaw=yaw, ...)``.
+    Raises ``LanempcError`` when the lane is lost (no centre line) or the
+    sampling is invalid."""
+    pts = np.asarray(estimate.sample_center(length, ds, x0))
+    if len(pts) < 2:
+        raise LanempcError(f"center_path: the estimate has no centre line (status {estimate.status!r})")
+    c, s = math.cos(yaw), math.sin(yaw)
+    world = np.column_stack([x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]])
+    return _Path(world)

@@ -55,12 +55,14 @@ import numpy.typing as npt
 
 from lanempc import _lanempc, backends
 from lanempc._lanempc import (
+    Controller,
     LanempcError,
     Scenario,
     SimConfig,
     bench_road,
     bench_roads_summary,
     compare,
+    controller,
     controllers,
     generate_road,
     knob_names,
@@ -72,12 +74,14 @@ from lanempc._lanempc import (
 )
 
 __all__ = [
+    "Controller",
     "Scenario",
     "SimConfig",
     "bench_road",
     "bench_roads",
     "bench_roads_summary",
     "compare",
+    "controller",
     "controllers",
     "generate_road",
     "knob_names",
