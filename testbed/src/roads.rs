@@ -38,7 +38,9 @@
 //! crosses by design) and no heading strays more than 150° from the start.
 //!
 //! Speed ([`SpeedKind`]): **constant** (0.7–1.3 × the scale's nominal speed,
-//! 1.5 / 15 m/s, capped at the curve speed of the tightest radius),
+//! 1.5 / 15 m/s, capped at the curve speed of the tightest radius and at
+//! the speed at which every clothoid keeps the steering rate within the
+//! plan's `steer_rate_use` of the car's limit, as the planned profiles do),
 //! **ramp** (a wish that runs linearly from one speed to another, 0.4–1.6 ×
 //! nominal, over the road, and back on closed tracks, through the
 //! [`SpeedPlan`]) or **curvature-limited** (a constant wish of 1–2 ×
@@ -797,7 +799,8 @@ pub fn generate(seed: u64, cfg: &RoadGenConfig) -> Result<GeneratedRoad, Testbed
             1 => SpeedKind::Ramp,
             _ => SpeedKind::CurvatureLimited,
         });
-    let (speed, speed_text) = draw_speed(&mut srng, speed_kind, cfg, kmax, length, closed);
+    let v_rate = clothoid_rate_speed(&cfg.plan, &car, &g.knots.k);
+    let (speed, speed_text) = draw_speed(&mut srng, speed_kind, cfg, (kmax, v_rate), length, closed);
 
     let name = road_name(scale, seed);
     let feats: Vec<&str> = g.features.iter().map(|f| f.name()).collect();
@@ -840,14 +843,38 @@ fn mm(v: f64) -> f64 {
     (v * 1000.0).floor() / 1000.0
 }
 
+/// The fastest constant speed at which every clothoid of the curvature
+/// knots `k` (`[s, κ]`, κ linear between knots) keeps the steering rate
+/// within the plan's `steer_rate_use` of the car's limit, m/s
+/// ([`SpeedPlan::rate_speed`] at the smaller |κ| of each piece, where
+/// `1 + L² κ²` and so the allowed speed is least; κ crossing zero counts
+/// as 0). Infinity for a road of arcs and straights only.
+fn clothoid_rate_speed(plan: &SpeedPlan, car: &VehicleParams, k: &[[f64; 2]]) -> f64 {
+    k.windows(2)
+        .filter(|w| w[1][0] > w[0][0] && w[1][1] != w[0][1])
+        .map(|w| {
+            let dk = (w[1][1] - w[0][1]) / (w[1][0] - w[0][0]);
+            let kmin = if w[0][1].signum() != w[1][1].signum() {
+                0.0
+            } else {
+                w[0][1].abs().min(w[1][1].abs())
+            };
+            plan.rate_speed(car, kmin, dk)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The speed profile: `limits = (κ_max, v_rate)`, the largest curvature
+/// (1/m) and [`clothoid_rate_speed`] (m/s), which cap a constant speed.
 fn draw_speed(
     rng: &mut StdRng,
     kind: SpeedKind,
     cfg: &RoadGenConfig,
-    kmax: f64,
+    limits: (f64, f64),
     length: f64,
     closed: bool,
 ) -> (SpeedSpec, String) {
+    let (kmax, v_rate) = limits;
     let nom = nominal_speed(cfg.scale);
     let mut u = |a: f64, b: f64| a + (b - a) * rng.random::<f64>();
     let planned = |target: PlanTarget| {
@@ -859,7 +886,7 @@ fn draw_speed(
     match kind {
         SpeedKind::Constant => {
             let wish = nom * u(0.7, 1.3);
-            let v = mm(cfg.plan.curve_speed(&vehicle(cfg.scale), kmax, wish));
+            let v = mm(cfg.plan.curve_speed(&vehicle(cfg.scale), kmax, wish.min(v_rate)));
             (SpeedSpec::Constant(v), format!("constant {v} m/s"))
         }
         SpeedKind::Ramp => {

@@ -340,3 +340,57 @@ fn projection_with_a_hint_keeps_the_branch_at_the_crossing() {
         assert!(vehicle_models::path::wrap_angle(a).abs() > PI / 4.0);
     }
 }
+
+/// A constant-speed road never asks for more steering rate than the plan
+/// allows the planned profiles (`steer_rate_use` of the car's limit): on
+/// every clothoid piece `v L |κ'| ≤ use δ̇_max (1 + L² κ²)` at the piece's
+/// smaller |κ|. At full size the Ford Escort steers at 0.4 rad/s, so
+/// clothoids into tight bends bind (seeds 1127 and 1191 asked for the full
+/// limit at 3.4 m/s before this bound, and no controller could follow).
+#[test]
+fn constant_speeds_respect_the_steering_rate_in_clothoids() {
+    use testbed::scenario::{ScenarioFile, SpeedSpec};
+    for scale in SCALES {
+        let car = match scale {
+            Scale::Tenth => VehicleParams::f1tenth(),
+            Scale::Full => VehicleParams::ford_escort(),
+        };
+        let cfg = RoadGenConfig {
+            speed: Some(SpeedKind::Constant),
+            ..RoadGenConfig::new(scale)
+        };
+        let l = car.l_f + car.l_r;
+        let budget = cfg.plan.steer_rate_use * car.steer_rate_max;
+        let mut binding = 0;
+        for seed in (0..40).chain([1127, 1191]) {
+            let g = generate(seed, &cfg).unwrap();
+            let ScenarioFile::Road(spec) = &g.file else {
+                panic!("a generated road is a road file")
+            };
+            let Some(SpeedSpec::Constant(v)) = spec.speed else {
+                panic!("seed {seed}: not a constant speed")
+            };
+            let mut worst: f64 = 0.0;
+            for w in knots(&g.file).windows(2) {
+                let ds = w[1][0] - w[0][0];
+                if ds <= 0.0 || w[1][1] == w[0][1] {
+                    continue;
+                }
+                let dk = ((w[1][1] - w[0][1]) / ds).abs();
+                let k = if w[0][1] * w[1][1] <= 0.0 {
+                    0.0
+                } else {
+                    w[0][1].abs().min(w[1][1].abs())
+                };
+                worst = worst.max(v * l * dk / (budget * (1.0 + (l * k).powi(2))));
+            }
+            assert!(worst <= 1.0 + 1e-9, "{scale:?} seed {seed}: {worst:.3} of the rate budget at {v} m/s");
+            if worst > 0.9 {
+                binding += 1;
+            }
+        }
+        if scale == Scale::Full {
+            assert!(binding > 0, "the bound never binds at full size: the test checks nothing");
+        }
+    }
+}
