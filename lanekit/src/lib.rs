@@ -24,6 +24,9 @@
 //! - [`tracker`]: the lane tracker, an extended Kalman filter on a clothoid lane model
 //!   predicted from odometry (state at the rear axle, with its covariance);
 //! - [`pipeline`]: the configured per-frame chain and the [`search::LaneEstimate`] output;
+//! - [`setup`]: configuring the pipeline for any camera: lane metrics, bird's-eye
+//!   geometry from a mount or four points, and the geometry found in one frame of a
+//!   straight road ([`setup::birds_eye_from_straight_road`]);
 //! - [`synth`]: a synthetic camera rendering flat roads (the ground truth of the tests);
 //! - [`calib`]: chessboard detection, intrinsic and extrinsic (mounting) calibration;
 //! - [`io`]: bounded, non-blocking reading of input files (images, camera_info YAML).
@@ -39,6 +42,7 @@ pub mod geometry;
 pub mod io;
 pub mod pipeline;
 pub mod search;
+pub mod setup;
 pub mod synth;
 pub mod tracker;
 pub mod warp;
