@@ -925,6 +925,51 @@ fn draw_overlay<'py>(
     pipeline.draw_overlay(py, order)
 }
 
+/// The metric bird's-eye configuration of a camera from ONE frame of a
+/// straight road driven along (`lanekit::setup::birds_eye_from_straight_road`):
+/// the two lane lines are found in the lower image (HLS S > 120 or L > 200
+/// paint mask, a Hough vote per side refined by least squares), their
+/// vanishing point gives the camera's pitch and yaw (roll 0), and the lane
+/// width `lane_width` (m, between the line centres) the camera height (or
+/// `camera_height`, m, checked against it within 25 %). `frame`: uint8
+/// `(H, W, 3)` in `order`; `camera`: its intrinsics and distortion (None: a
+/// pinhole with `assumed_hfov_deg` of horizontal field of view, centred;
+/// lateral distances stay metric, distances ahead scale with the true focal
+/// length over the assumed one); `camera_ahead`: the camera's distance
+/// ahead of the rear axle (m), the vehicle origin (0: under the camera).
+/// Returns a "mount" `PipelineConfig` (x forward, y left, metres; grid from
+/// where both lines are seen to 8 lane widths ahead at most, +-1.25 lane
+/// widths). No two converging lines (blank, noise, a curve, unmarked road),
+/// an implausible pose or bad arguments raise `LanempcError`.
+#[pyfunction]
+#[pyo3(signature = (frame, lane_width, camera_height=None, camera=None, *, order="bgr", assumed_hfov_deg=60.0, camera_ahead=0.0))]
+#[allow(clippy::too_many_arguments)]
+fn birds_eye_from_straight_road(
+    py: Python<'_>,
+    frame: &Bound<'_, PyAny>,
+    lane_width: f64,
+    camera_height: Option<f64>,
+    camera: Option<PyRef<'_, PyCamera>>,
+    order: &str,
+    assumed_hfov_deg: f64,
+    camera_ahead: f64,
+) -> PyResult<PyPipelineConfig> {
+    let img = read_img(frame, "frame")?.require_color("frame")?;
+    let opts = lanekit::setup::StraightRoadOptions {
+        lane_width,
+        camera_height,
+        camera: camera.map(|c| c.inner),
+        assumed_hfov_deg,
+        camera_ahead,
+        order: parse_order(order)?,
+        ..lanekit::setup::StraightRoadOptions::default()
+    };
+    let fit = detach(py, move || {
+        lanekit::setup::birds_eye_from_straight_road(&img, &opts).map_err(fail)
+    })?;
+    Ok(PyPipelineConfig { inner: fit.config })
+}
+
 // ---------------------------------------------------------------------------
 // PipelineConfig
 
@@ -2270,5 +2315,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sliding_windows, m)?)?;
     m.add_function(wrap_pyfunction!(fit_poly, m)?)?;
     m.add_function(wrap_pyfunction!(draw_overlay, m)?)?;
+    m.add_function(wrap_pyfunction!(birds_eye_from_straight_road, m)?)?;
     Ok(())
 }

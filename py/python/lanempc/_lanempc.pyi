@@ -995,6 +995,16 @@ def sliding_windows(
 ) -> dict[str, Any]: ...
 def fit_poly(x: npt.ArrayLike, y: npt.ArrayLike, degree: int = 2) -> _F64: ...
 def draw_overlay(pipeline: LanePipeline, order: str = "bgr") -> _Img: ...
+def birds_eye_from_straight_road(
+    frame: npt.ArrayLike,
+    lane_width: float,
+    camera_height: float | None = None,
+    camera: Camera | None = None,
+    *,
+    order: str = "bgr",
+    assumed_hfov_deg: float = 60.0,
+    camera_ahead: float = 0.0,
+) -> PipelineConfig: ...
 
 # ---- lane: end ---------------------------------------------------------------
 

@@ -25,6 +25,7 @@ from lanempc._lanempc import (
     LaneEstimate,
     LanePipeline,
     PipelineConfig,
+    birds_eye_from_straight_road,
     color_channel,
     dilate,
     draw_overlay,
@@ -69,6 +70,7 @@ __all__: list[str] = [
     "sliding_windows",
     "fit_poly",
     "draw_overlay",
+    "birds_eye_from_straight_road",
     # camera, calibration, synthetic camera (_lane_camera.__all__, listed out
     # so that mypy.stubtest sees them):
     "MONOSIM_START_POSE",
