@@ -39,7 +39,7 @@ def test_defaults_are_the_rust_default_f1tenth_limits():
 
 
 def test_from_params_takes_the_smaller_rate_as_symmetric_limit():
-    p = VehicleParams(steer_min=-0.3, steer_max=0.5, steer_rate_min=-2.0, steer_rate_max=3.0)
+    p = VehicleParams(base="f1tenth", steer_min=-0.3, steer_max=0.5, steer_rate_min=-2.0, steer_rate_max=3.0)
     c = SteeringConfig.from_params(p)
     assert (c.min, c.max, c.rate_max) == (-0.3, 0.5, 2.0)
     p = VehicleParams.ford_escort()

@@ -95,7 +95,7 @@ def test_path_fuzz(pts, closed, x, y, yaw, hint, s) -> None:
 @given(vals=st.lists(floats, min_size=6, max_size=6))
 def test_params_and_geometry_fuzz(vals) -> None:
     a, b, c, d, e, f = vals
-    p = VehicleParams(mass=a, l_f=b, steer_max=c)
+    p = VehicleParams(base="f1tenth", mass=a, l_f=b, steer_max=c)
     ok_or_lanempc_error(p.validate)
     ok_or_lanempc_error(SingleTrack, p)
     ok_or_lanempc_error(LinearBicycle, d, p)
