@@ -365,16 +365,22 @@ def test_bag_replay_matches_truth_and_direct_pipeline(tmp_path) -> None:
         replay(bag, "/camera/camera_info")
 
 
+def other_camera() -> tuple[lane.Camera, lane.CameraMount, lane.SynthCamera]:
+    """A camera and mount the 1:10 preset does not know (wider lens, lower,
+    steeper), and a straight road rendered through them."""
+    cam = lane.Camera.pinhole(640, 480, 300.0, 305.0, 330.0, 250.0)
+    mount = lane.CameraMount(x=0.15, y=0.02, height=0.20, pitch=math.radians(27.0))
+    cfg = lane.SynthConfig.f1tenth_default()
+    cfg.road, cfg.road_start, cfg.road_end = "straight", -5.0, 100.0
+    cfg.camera, cfg.mount = cam, mount
+    return cam, mount, lane.SynthCamera(cfg)
+
+
 def test_camera_info_and_mount_parameters_set_the_geometry(ctx) -> None:
     """A camera the preset does not know: its CameraInfo plus the
     ``camera_mount.*`` parameters give estimates that match the renderer's
     truth; the preset's own mount is the default."""
-    cam_true = lane.Camera.pinhole(640, 480, 300.0, 305.0, 330.0, 250.0)
-    mount = lane.CameraMount(x=0.15, y=0.02, height=0.20, pitch=math.radians(27.0))
-    cfg = lane.SynthConfig.f1tenth_default()
-    cfg.road, cfg.road_start, cfg.road_end = "straight", -5.0, 100.0
-    cfg.camera, cfg.mount = cam_true, mount
-    synth = lane.SynthCamera(cfg)
+    cam_true, mount, synth = other_camera()
     pose = (1.0, 0.08, -0.05)
     frame = np.asarray(synth.render(*pose))
     truth = synth.lane_truth(*pose)
@@ -407,12 +413,7 @@ def test_camera_info_and_mount_parameters_set_the_geometry(ctx) -> None:
 
 
 def test_bag_replay_with_another_camera_and_its_mount(tmp_path) -> None:
-    cam_true = lane.Camera.pinhole(640, 480, 300.0, 305.0, 330.0, 250.0)
-    mount = lane.CameraMount(x=0.15, y=0.02, height=0.20, pitch=math.radians(27.0))
-    cfg = lane.SynthConfig.f1tenth_default()
-    cfg.road, cfg.road_start, cfg.road_end = "straight", -5.0, 100.0
-    cfg.camera, cfg.mount = cam_true, mount
-    synth = lane.SynthCamera(cfg)
+    cam_true, mount, synth = other_camera()
     poses = [(0.05 * i, 0.06, -0.02) for i in range(6)]
     write_bag(tmp_path / "bag", [np.asarray(synth.render(*p)) for p in poses], cam_true)
     r = replay(tmp_path / "bag", "/camera/image_raw", speed=1.5,
