@@ -72,10 +72,7 @@ fn bench_synth(c: &mut Criterion) {
     );
 
     let full_style = RoadStyle {
-        center: Some(LineStyle {
-            color: MarkingColor::Yellow,
-            dashed: Some((0.3, 0.3)),
-        }),
+        center: Some(LineStyle::dashed(MarkingColor::Yellow, 0.3, 0.3)),
         ..RoadStyle::f1tenth()
     };
     let mut full = curved_road(5.0, -2.0, 20.0, &full_style)

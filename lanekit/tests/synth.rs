@@ -35,6 +35,7 @@ fn flat(markings: Vec<Marking>) -> Ground {
         noise_amplitude: 0,
         markings,
         shadows: vec![],
+        wear: vec![],
     }
 }
 
@@ -424,6 +425,7 @@ fn asphalt_noise_is_centred_and_bounded() {
         noise_amplitude: 20,
         markings: vec![],
         shadows: vec![],
+        wear: vec![],
     };
     let mut cam = SynthCamera::new(rgb_cfg(), g).unwrap();
     let (mut n, mut s1, mut s2) = (0.0, 0.0, 0.0);
@@ -467,6 +469,7 @@ fn dashes_colours_shadows_and_brightness() {
         noise_amplitude: 0,
         markings: vec![m],
         shadows: vec![shadow],
+        wear: vec![],
     };
     let mut cam = SynthCamera::new(cfg.clone(), g.clone()).unwrap();
     let img = cam.render([0.0, 0.0, 0.0]).unwrap();
@@ -732,6 +735,7 @@ fn bad_input_is_an_error_not_a_panic() {
                 polygon: vec![[0.0, 0.0], [1.0, 0.0]],
                 factor: 0.5,
             }],
+            wear: vec![],
         },
         Ground::Procedural {
             asphalt_gray: 0,
@@ -741,6 +745,7 @@ fn bad_input_is_an_error_not_a_panic() {
                 polygon: vec![[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]],
                 factor: f64::NAN,
             }],
+            wear: vec![],
         },
         Ground::Texture {
             image: image::RgbImage::new(0, 0),
@@ -850,10 +855,7 @@ fn road_builders_offset_lines_and_lane_truth() {
     assert_eq!(lane_world(&circle, &style).unwrap(), road.ground().unwrap());
     assert_eq!(lane_markings_for_path(&circle, &style).unwrap().len(), 2);
     let with_centre = RoadStyle {
-        center: Some(LineStyle {
-            color: MarkingColor::Yellow,
-            dashed: Some((0.3, 0.3)),
-        }),
+        center: Some(LineStyle::dashed(MarkingColor::Yellow, 0.3, 0.3)),
         ..style
     };
     assert_eq!(

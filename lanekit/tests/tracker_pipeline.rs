@@ -248,6 +248,7 @@ fn ground_with_extras(road: &Road) -> Ground {
         noise_amplitude: road.style().noise_amplitude,
         markings,
         shadows: Vec::new(),
+        wear: Vec::new(),
     }
 }
 
@@ -297,6 +298,7 @@ fn lost_only_when_the_covariance_passes_its_bound() {
             noise_amplitude: style.noise_amplitude,
             markings: Vec::new(),
             shadows: Vec::new(),
+            wear: Vec::new(),
         },
     )
     .unwrap();

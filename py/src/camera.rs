@@ -786,12 +786,14 @@ impl PySynthConfig {
         s.style.edge = LineStyle {
             color: parse_color(edge_color)?,
             dashed: parse_dashes(edge_dashed, "edge_dashed")?,
+            width: None,
         };
         s.style.center = match center_color {
             None => None,
             Some(c) => Some(LineStyle {
                 color: parse_color(c)?,
                 dashed: parse_dashes(center_dashed, "center_dashed")?,
+                width: None,
             }),
         };
         s.style.asphalt_gray = asphalt_gray;
@@ -1042,6 +1044,7 @@ impl PySynthConfig {
             Some(c) => Some(LineStyle {
                 color: parse_color(c)?,
                 dashed: self.style.center.and_then(|s| s.dashed),
+                width: None,
             }),
         };
         Ok(())

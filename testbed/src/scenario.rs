@@ -1473,6 +1473,7 @@ impl RoadSpec {
         let line = LineStyle {
             color: self.color.unwrap_or_default().into(),
             dashed: self.dashes.map(|d| (d[0], d[1])),
+            width: None,
         };
         style.edge = line;
         style.center = self.center_line.then_some(line);
