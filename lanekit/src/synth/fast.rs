@@ -121,11 +121,11 @@ fn split_affine(rays: &[Ray], frs: &[FastRay], u0: usize, u1: usize, out: &mut V
     let n = (u1 - 1 - u0) as f64;
     let dg = [(b[0] - a[0]) / n, (b[1] - a[1]) / n];
     let mut worst = (0.0, u0);
-    for u in u0..u1 {
+    for (u, ray) in rays.iter().enumerate().take(u1).skip(u0) {
         let f = (u - u0) as f64;
-        let p = g(u);
+        let p = ray.g.map(f64::from);
         let err = (p[0] - a[0] - f * dg[0]).hypot(p[1] - a[1] - f * dg[1]);
-        let rel = err / f64::from(rays[u].sv[0]).max(1e-12);
+        let rel = err / f64::from(ray.sv[0]).max(1e-12);
         if rel > worst.0 {
             worst = (rel, u);
         }
@@ -361,6 +361,7 @@ impl FastProc {
     /// holding group `gi`): `taps` paint lookups spread by `d` along the
     /// footprint's long axis, averaged, over the asphalt at `p`.
     #[inline]
+    #[allow(clippy::too_many_arguments)]
     fn pixel(
         &self,
         f: &Frame<'_>,
