@@ -2,7 +2,8 @@
 //! precomputed ray-to-ground table (no allocation per frame), for the
 //! procedural F1TENTH road (flat and textured asphalt, with sensor noise,
 //! with a dashed yellow centre line and a shadow) and for the monosim texture
-//! track. The pose moves a little every frame so the work is not constant.
+//! track, each with the default (exact) renderer and the opt-in fast one
+//! (`_fast`). The pose moves a little every frame so the work is not constant.
 //! Table construction (once per camera) is measured separately.
 #![allow(missing_docs, clippy::unwrap_used)]
 
@@ -14,20 +15,33 @@ use lanekit::synth::{
     SynthConfig, MONOSIM_START_POSE,
 };
 
+/// Benches the default (exact) renderer as `name` and the opt-in fast one
+/// as `name_fast` over the same poses (issue 14: measured, never asserted).
 fn frame_bench(c: &mut Criterion, name: &str, cfg: SynthConfig, ground: Ground, pose0: [f64; 3]) {
     let mut cam = SynthCamera::new(cfg, ground).unwrap();
     // The output buffer comes from one render (benches does not depend on `image`).
     let mut out = cam.render(pose0).unwrap();
-    let mut k = 0u32;
-    c.bench_function(name, |b| {
-        b.iter(|| {
-            k = (k + 1) % 100;
-            let d = f64::from(k) * 1e-3;
-            let pose = [pose0[0] + d, pose0[1] + 0.3 * d, pose0[2] + 0.1 * d];
-            cam.render_into(black_box(pose), &mut out).unwrap();
-            black_box(out.as_raw()[0])
-        })
-    });
+    for fast in [false, true] {
+        let mut k = 0u32;
+        let id = if fast {
+            format!("{name}_fast")
+        } else {
+            name.to_string()
+        };
+        c.bench_function(&id, |b| {
+            b.iter(|| {
+                k = (k + 1) % 100;
+                let d = f64::from(k) * 1e-3;
+                let pose = [pose0[0] + d, pose0[1] + 0.3 * d, pose0[2] + 0.1 * d];
+                if fast {
+                    cam.render_fast_into(black_box(pose), &mut out).unwrap();
+                } else {
+                    cam.render_into(black_box(pose), &mut out).unwrap();
+                }
+                black_box(out.as_raw()[0])
+            })
+        });
+    }
 }
 
 fn bench_synth(c: &mut Criterion) {
