@@ -800,7 +800,8 @@ pub fn generate(seed: u64, cfg: &RoadGenConfig) -> Result<GeneratedRoad, Testbed
             _ => SpeedKind::CurvatureLimited,
         });
     let v_rate = clothoid_rate_speed(&cfg.plan, &car, &g.knots.k);
-    let (speed, speed_text) = draw_speed(&mut srng, speed_kind, cfg, (kmax, v_rate), length, closed);
+    let (speed, speed_text) =
+        draw_speed(&mut srng, speed_kind, cfg, (kmax, v_rate), length, closed);
 
     let name = road_name(scale, seed);
     let feats: Vec<&str> = g.features.iter().map(|f| f.name()).collect();
@@ -886,7 +887,9 @@ fn draw_speed(
     match kind {
         SpeedKind::Constant => {
             let wish = nom * u(0.7, 1.3);
-            let v = mm(cfg.plan.curve_speed(&vehicle(cfg.scale), kmax, wish.min(v_rate)));
+            let v = mm(cfg
+                .plan
+                .curve_speed(&vehicle(cfg.scale), kmax, wish.min(v_rate)));
             (SpeedSpec::Constant(v), format!("constant {v} m/s"))
         }
         SpeedKind::Ramp => {

@@ -384,13 +384,19 @@ fn constant_speeds_respect_the_steering_rate_in_clothoids() {
                 };
                 worst = worst.max(v * l * dk / (budget * (1.0 + (l * k).powi(2))));
             }
-            assert!(worst <= 1.0 + 1e-9, "{scale:?} seed {seed}: {worst:.3} of the rate budget at {v} m/s");
+            assert!(
+                worst <= 1.0 + 1e-9,
+                "{scale:?} seed {seed}: {worst:.3} of the rate budget at {v} m/s"
+            );
             if worst > 0.9 {
                 binding += 1;
             }
         }
         if scale == Scale::Full {
-            assert!(binding > 0, "the bound never binds at full size: the test checks nothing");
+            assert!(
+                binding > 0,
+                "the bound never binds at full size: the test checks nothing"
+            );
         }
     }
 }
