@@ -17,7 +17,10 @@ step() { echo; echo "== $1"; start=$SECONDS; }
 took() { echo "-- $1: $((SECONDS - start)) s"; }
 
 step "cargo package (vehicle-models, mpc-core, lanekit, testbed)"
-cargo package --allow-dirty -p vehicle-models -p mpc-core -p lanekit -p testbed
+# In a target folder of its own: cargo treats the packaged crates as
+# registry crates, which it never rebuilds for the same version, so a shared
+# target folder would verify against the build of an earlier run.
+CARGO_TARGET_DIR="$work/target" cargo package --allow-dirty -p vehicle-models -p mpc-core -p lanekit -p testbed
 took "cargo package"
 
 step "cargo doc --workspace --no-deps (warnings are errors)"
