@@ -39,12 +39,20 @@ fn cases() -> Vec<(Road, [f64; 3])> {
     ]
 }
 
+/// The exact and the fast frame of each case.
+fn frames() -> Vec<(image::RgbImage, image::RgbImage)> {
+    cases()
+        .into_iter()
+        .map(|(road, pose)| {
+            let mut cam = camera(&road);
+            (cam.render(pose).unwrap(), cam.render_fast(pose).unwrap())
+        })
+        .collect()
+}
+
 #[test]
 fn fast_frames_match_exact_frames_away_from_edges() {
-    for (i, (road, pose)) in cases().into_iter().enumerate() {
-        let mut cam = camera(&road);
-        let exact = cam.render(pose).unwrap();
-        let fast = cam.render_fast(pose).unwrap();
+    for (i, (exact, fast)) in frames().into_iter().enumerate() {
         assert_eq!(exact.dimensions(), fast.dimensions());
         let n = exact.as_raw().len();
         let far = exact
@@ -64,10 +72,7 @@ fn fast_frames_match_exact_frames_away_from_edges() {
 
 #[test]
 fn the_pipeline_reads_the_same_lane_from_fast_frames() {
-    for (i, (road, pose)) in cases().into_iter().enumerate() {
-        let mut cam = camera(&road);
-        let exact = cam.render(pose).unwrap();
-        let fast = cam.render_fast(pose).unwrap();
+    for (i, (exact, fast)) in frames().into_iter().enumerate() {
         let mut p1 = LanePipeline::new(PipelineConfig::synthetic_f1tenth()).unwrap();
         let mut p2 = LanePipeline::new(PipelineConfig::synthetic_f1tenth()).unwrap();
         let a = p1.process(&exact, 1.5).unwrap().clone();

@@ -109,6 +109,19 @@ impl SparseGrid {
     }
 
     /// Coordinates of the non-zero entries (blocks must not be compressed).
+    /// The tiles of the next coarser level (half the resolution) that
+    /// cover this grid's tiles, sorted, each once.
+    fn parent_keys(&self) -> Vec<(usize, usize)> {
+        let mut parents: Vec<(usize, usize)> = self
+            .keys()
+            .into_iter()
+            .map(|(x, y)| (x / 2, y / 2))
+            .collect();
+        parents.sort_unstable();
+        parents.dedup();
+        parents
+    }
+
     fn keys(&self) -> Vec<(usize, usize)> {
         let mut out = Vec::new();
         for (b, &t) in self.top.iter().enumerate() {
@@ -630,14 +643,7 @@ impl Builder {
         let (ntx, nty) = (prev.light.ntx.div_ceil(2), prev.light.nty.div_ceil(2));
         let mut paint: [SparseGrid; NCOL] = std::array::from_fn(|_| SparseGrid::new(ntx, nty));
         for (k, grid) in prev.paint.iter().enumerate() {
-            let mut parents: Vec<(usize, usize)> = grid
-                .keys()
-                .into_iter()
-                .map(|(x, y)| (x / 2, y / 2))
-                .collect();
-            parents.sort_unstable();
-            parents.dedup();
-            for (px, py) in parents {
+            for (px, py) in grid.parent_keys() {
                 let mut d = [0u8; TILE_LEN];
                 for j in 0..TILE {
                     for i in 0..TILE {
@@ -659,15 +665,7 @@ impl Builder {
             }
         }
         let mut light = SparseGrid::new(ntx, nty);
-        let mut parents: Vec<(usize, usize)> = prev
-            .light
-            .keys()
-            .into_iter()
-            .map(|(x, y)| (x / 2, y / 2))
-            .collect();
-        parents.sort_unstable();
-        parents.dedup();
-        for (px, py) in parents {
+        for (px, py) in prev.light.parent_keys() {
             let child = |b: &Builder, cx: usize, cy: usize| -> Result<f32, usize> {
                 let r = prev.light.get(cx as i64, cy as i64);
                 if r == 0 {
