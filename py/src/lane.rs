@@ -602,11 +602,19 @@ fn get_perspective_transform<'py>(
     src: &Bound<'py, PyAny>,
     dst: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
+    mat3_to_py(py, &homography_from_points(src, dst)?)
+}
+
+/// The homography of two `(4, 2)` point arrays (`src` → `dst`, px), as
+/// [`perspective_transform`]; shapes and collinear points are `LanempcError`s.
+fn homography_from_points(
+    src: &Bound<'_, PyAny>,
+    dst: &Bound<'_, PyAny>,
+) -> PyResult<Matrix3<f64>> {
     let s = read_f64(src, "src", &[&[4, 2]])?;
     let d = read_f64(dst, "dst", &[&[4, 2]])?;
     let p = |v: &[f64]| [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
-    let h = perspective_transform(&p(&s), &p(&d)).map_err(lane_err)?;
-    mat3_to_py(py, &h)
+    perspective_transform(&p(&s), &p(&d)).map_err(lane_err)
 }
 
 /// `(H, W, 3)` image → HSV with OpenCV's 8-bit semantics
@@ -1315,10 +1323,7 @@ impl PyPipelineConfig {
         m_per_col: f64,
         center_col: Option<f64>,
     ) -> PyResult<()> {
-        let s = read_f64(src, "src", &[&[4, 2]])?;
-        let d = read_f64(dst, "dst", &[&[4, 2]])?;
-        let p = |v: &[f64]| [[v[0], v[1]], [v[2], v[3]], [v[4], v[5]], [v[6], v[7]]];
-        let h = perspective_transform(&p(&s), &p(&d)).map_err(lane_err)?;
+        let h = homography_from_points(src, dst)?;
         let (width, height) = parse_dsize(size, "size")?;
         let scale = pipeline::PixelScale {
             x_near,
