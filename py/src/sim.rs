@@ -931,7 +931,7 @@ fn run_one(
         &cfg.vehicle_for(sc),
         v_nom,
         dt,
-        knobs.unwrap_or(kind.tuned_knobs()),
+        knobs.unwrap_or(kind.tuned_knobs(sc.scale)),
         controllers::Servo::of(cfg),
     )
     .map_err(input_fail)?;
@@ -1105,7 +1105,7 @@ fn controller<'py>(
     let sc = scenario_arg(scenario)?;
     let kind = parse_controller(controller)?;
     let cfg = config_arg(config)?;
-    let knobs = knobs_arg(knobs)?.unwrap_or(kind.tuned_knobs());
+    let knobs = knobs_arg(knobs)?.unwrap_or(kind.tuned_knobs(sc.scale));
     let inner = controllers::build_for(
         kind,
         &cfg.vehicle_for(&sc),
@@ -1356,11 +1356,14 @@ fn knob_names(controller: &str) -> PyResult<(&'static str, &'static str)> {
     Ok((a, b))
 }
 
-/// The tuned knob factors of ``controller`` (the ``testbed tune`` result
-/// every run uses unless ``knobs`` is given).
+/// The tuned knob factors of ``controller`` at ``scale`` (``"tenth"`` or
+/// ``"full"``): the ``testbed tune --scale`` result every run of a scenario
+/// of that scale uses unless ``knobs`` is given.
 #[pyfunction]
-fn tuned_knobs(controller: &str) -> PyResult<(f64, f64)> {
-    let [a, b] = parse_controller(controller)?.tuned_knobs();
+#[pyo3(signature = (controller, scale = "tenth"))]
+fn tuned_knobs(controller: &str, scale: &str) -> PyResult<(f64, f64)> {
+    let scale = parse_scale(scale)?;
+    let [a, b] = parse_controller(controller)?.tuned_knobs(scale);
     Ok((a, b))
 }
 

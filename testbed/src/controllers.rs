@@ -13,11 +13,12 @@
 //! Every controller was tuned by the same procedure with the same budget
 //! ([`crate::tune`]): two knobs per controller ([`ControllerKind::knob_names`],
 //! factors on the `mpc-core` defaults), a 7 × 7 grid of factors from 1/4 to
-//! 4, on the `straight` and `curve` scenarios at 1:10 with ground-truth
-//! perception, objective `RMSE(e_y)/lane_width + RMS(dδ/dt)/steer_rate_max`.
-//! The `lane-change`, `double-lane-change`, `s-curve` and `monosim-track`
-//! scenarios, the full-size car and the camera perception were not used for
-//! tuning. The chosen factors are [`ControllerKind::tuned_knobs`].
+//! 4, at each scale on 40 generated training roads of that scale (seeds
+//! 0..40) with ground-truth perception, objective
+//! `RMSE(e_y)/lane_width + RMS(ψ̈)·L/(v·δ̇_max)`. The built-in scenarios, the
+//! generated test roads (seeds 1000..1200) and the camera perception were
+//! not used for tuning. The chosen factors are
+//! [`ControllerKind::tuned_knobs`], one row per [`Scale`].
 
 use mpc_core::lqr::{Lqr, LqrConfig};
 use mpc_core::mpc::{
@@ -31,6 +32,7 @@ use mpc_core::Controller;
 use serde::{Deserialize, Serialize};
 use vehicle_models::VehicleParams;
 
+use crate::scenario::Scale;
 use crate::TestbedError;
 
 /// A controller of the comparison.
@@ -113,28 +115,28 @@ impl ControllerKind {
         }
     }
 
-    /// The knob factors [`build`] uses: the best of the 7 × 7 grid of
-    /// [`crate::tune`] (`testbed tune`) on the 1:10 car, with the objective
-    /// J at the defaults and at the chosen knobs in the comments. Three of the
-    /// ten chosen factors lie on the grid's edge (0.25 or 4); the grid was not
-    /// widened so that every controller got the same budget.
-    ///
-    /// Exception, until the tuning on generated roads (issue 12 item 5)
-    /// redoes all five: the MPC's factors were re-chosen after its
-    /// structural fix (equilibrium reference, exact terminal cost,
-    /// observer, servo model, time stages), by hand from a small grid
-    /// (q_ey × {1.6, 1.8, 2, 2.5, 4}, r_ddelta × {3 … 14}, the r_ddelta speed
-    /// exponent {0, 1, 1.5, 2}) on every built-in scenario at both scales
-    /// plus the odd roads in `testbed/scenarios/` (hairpin, figure-eight,
-    /// speed ramp, chicane, oval), with truth perception.
-    pub fn tuned_knobs(self) -> [f64; 2] {
-        match self {
-            Self::Mpc => [1.8, 12.0],
-            // Objective J at the default knobs [1, 1] -> at these knobs:
-            Self::Pid => [0.4, 0.25],        // 0.0536 -> 0.0431
-            Self::Stanley => [0.63, 1.0],    // 0.0416 -> 0.0400
-            Self::PurePursuit => [0.4, 1.6], // 0.0364 -> 0.0361
-            Self::Lqr => [0.4, 4.0],         // 0.0417 -> 0.0380
+    /// The knob factors [`build`] uses at `scale`: the best of the 7 × 7
+    /// grid of [`crate::tune`] (`testbed tune --scale S`, the generated
+    /// training roads of seeds 0..40 at that scale, ground truth), with the
+    /// objective J at the defaults and at the chosen knobs in the comments.
+    /// The same procedure and budget for every controller; factors on the
+    /// grid's edge (0.25 or 4) are kept there, the grid was not widened for
+    /// one controller. A scenario's [`Scale`] picks the row, whatever car it
+    /// carries.
+    pub fn tuned_knobs(self, scale: Scale) -> [f64; 2] {
+        match (scale, self) {
+            (Scale::Tenth, Self::Mpc) => [4.0, 4.0],
+            (Scale::Tenth, Self::Pid) => [1.0, 0.63],
+            (Scale::Tenth, Self::Stanley) => [1.6, 1.0],
+            (Scale::Tenth, Self::PurePursuit) => [1.0, 0.4],
+            (Scale::Tenth, Self::Lqr) => [1.0, 0.25],
+            // Full size, J at (1, 1) -> at these knobs ("fails": a training
+            // road left or not completed):
+            (Scale::Full, Self::Mpc) => [2.5, 4.0], // 0.0867 -> 0.0852
+            (Scale::Full, Self::Pid) => [4.0, 0.63], // fails -> 0.1314
+            (Scale::Full, Self::Stanley) => [1.6, 0.63], // 0.1172 -> 0.1101
+            (Scale::Full, Self::PurePursuit) => [1.6, 0.4], // fails -> 0.1131
+            (Scale::Full, Self::Lqr) => [0.25, 4.0], // fails -> 0.0931
         }
     }
 }
@@ -247,7 +249,7 @@ const MIN_MODEL_LAG_S: f64 = 1e-3;
 
 /// Builds the tuned controller `kind` for the car `vehicle` at nominal speed
 /// `v_ref` (m/s, > 0) with control period `dt` (s, > 0) and the default
-/// [`Servo`]: [`build_with`] at [`ControllerKind::tuned_knobs`].
+/// [`Servo`]: [`build_with`] at [`ControllerKind::tuned_knobs`] of `scale`.
 ///
 /// Errors: [`TestbedError::InvalidConfig`] for a non-positive speed or
 /// period, or the controller's own validation error.
@@ -256,8 +258,9 @@ pub fn build(
     vehicle: &VehicleParams,
     v_ref: f64,
     dt: f64,
+    scale: Scale,
 ) -> Result<Box<dyn Controller + Send>, TestbedError> {
-    build_with(kind, vehicle, v_ref, dt, kind.tuned_knobs())
+    build_with(kind, vehicle, v_ref, dt, kind.tuned_knobs(scale))
 }
 
 /// Builds controller `kind` with the knob factors `knobs` (positive, finite)

@@ -252,6 +252,12 @@ struct TuneArgs {
     )]
     factors: Vec<f64>,
 
+    /// Centre the grid on the factors in use at --scale
+    /// (ControllerKind::tuned_knobs) instead of the defaults (1, 1): a
+    /// second round around the first round's best.
+    #[arg(long)]
+    around_in_use: bool,
+
     #[command(flatten)]
     sim: SimArgs,
 }
@@ -757,7 +763,12 @@ fn tune(a: &TuneArgs, json: bool) -> Result<(), TestbedError> {
         "| controller | knobs | best factors | J best | RMSE (m) | yaw accel (rad/s²) | factors in use | J in use | J at (1, 1) |\n|---|---|---|---:|---:|---:|---|---:|---:|\n",
     );
     for &kind in &a.controllers {
-        let r = testbed::tune::tune(kind, &scenarios, &a.factors, &cfg)?;
+        let center = if a.around_in_use {
+            kind.tuned_knobs(scale)
+        } else {
+            [1.0, 1.0]
+        };
+        let r = testbed::tune::tune_around(kind, center, &scenarios, &a.factors, &cfg)?;
         // The factors in use and the defaults are evaluated whether or not
         // they lie on the grid.
         let at = |knobs: [f64; 2]| -> Result<testbed::tune::Candidate, TestbedError> {
@@ -766,7 +777,7 @@ fn tune(a: &TuneArgs, json: bool) -> Result<(), TestbedError> {
                 None => testbed::tune::evaluate(kind, knobs, &scenarios, &cfg),
             }
         };
-        let in_use = at(kind.tuned_knobs())?;
+        let in_use = at(kind.tuned_knobs(scale))?;
         let defaults = at([1.0, 1.0])?;
         text.push_str(&format!(
             "| {} | {} | {:?} | {:.4} | {:.4} | {:.3} | {:?} | {:.4} | {:.4} |\n",

@@ -298,7 +298,7 @@ pub fn run(
         &cfg.vehicle_for(scenario),
         v_nom,
         1.0 / cfg.control_rate_hz,
-        kind.tuned_knobs(),
+        kind.tuned_knobs(scenario.scale),
         controllers::Servo::of(cfg),
     )?;
     let mut r = run_with(scenario, ctrl.as_mut(), cfg)?;

@@ -134,13 +134,34 @@ pub fn evaluate(
 
 /// Evaluates the grid `factors × factors` for `kind` on `scenarios` with
 /// `cfg` (its perception should be truth), in parallel, and keeps the best
-/// (the first of equals, in grid order).
+/// (the first of equals, in grid order): [`tune_around`] the defaults
+/// `[1, 1]`.
 pub fn tune(
     kind: ControllerKind,
     scenarios: &[Scenario],
     factors: &[f64],
     cfg: &SimConfig,
 ) -> Result<TuneResult, TestbedError> {
+    tune_around(kind, [1.0, 1.0], scenarios, factors, cfg)
+}
+
+/// Like [`tune`], with the grid centred on the knobs `center` (finite,
+/// > 0): the candidates are `[center[0]·a, center[1]·b]` for `a`, `b` in
+/// `factors`. A second round around the first round's best refines it
+/// with the same budget for every controller (`testbed tune
+/// --around-in-use`).
+pub fn tune_around(
+    kind: ControllerKind,
+    center: [f64; 2],
+    scenarios: &[Scenario],
+    factors: &[f64],
+    cfg: &SimConfig,
+) -> Result<TuneResult, TestbedError> {
+    if center.iter().any(|c| !(c.is_finite() && *c > 0.0)) {
+        return Err(TestbedError::config(format!(
+            "the grid centre must be finite and > 0, got {center:?}"
+        )));
+    }
     if scenarios.is_empty() || factors.is_empty() {
         return Err(TestbedError::config(
             "tuning needs at least one scenario and one factor",
@@ -156,7 +177,7 @@ pub fn tune(
     }
     let grid: Vec<[f64; 2]> = factors
         .iter()
-        .flat_map(|&a| factors.iter().map(move |&b| [a, b]))
+        .flat_map(|&a| factors.iter().map(move |&b| [center[0] * a, center[1] * b]))
         .collect();
     let candidates = grid
         .par_iter()

@@ -496,3 +496,51 @@ fn tune_evaluates_the_grid_and_reports_the_best() {
         assert!(j.is_finite() && j > 0.0 && j >= best, "{c}");
     }
 }
+
+#[test]
+fn tune_around_in_use_scales_the_grid_by_the_knobs_in_use() {
+    // The same 2 × 2 factors, centred on the full-size PID's knobs in use:
+    // the candidates are those knobs times the factors, and the candidate
+    // at factors (1, 1) is the controller as every full-size run builds it.
+    let args = |around: bool| {
+        let mut a = vec![
+            "--json",
+            "tune",
+            "--controllers",
+            "pid",
+            "--factors",
+            "0.5,1",
+            "--duration",
+            "3",
+            "--scale",
+            "full",
+            "--train-count",
+            "1",
+        ];
+        if around {
+            a.push("--around-in-use");
+        }
+        json(&a)
+    };
+    let v = args(true);
+    let r = &v.as_array().unwrap()[0];
+    let k = testbed::controllers::ControllerKind::Pid.tuned_knobs(testbed::scenario::Scale::Full);
+    let got: Vec<[f64; 2]> = r["candidates"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            let k = c["knobs"].as_array().unwrap();
+            [k[0].as_f64().unwrap(), k[1].as_f64().unwrap()]
+        })
+        .collect();
+    let want: Vec<[f64; 2]> = [0.5, 1.0]
+        .iter()
+        .flat_map(|a| [0.5, 1.0].map(|b| [k[0] * a, k[1] * b]))
+        .collect();
+    assert_eq!(got, want);
+    assert_eq!(r["candidates"][3]["objective"], r["in_use"]["objective"]);
+    // Centred on the defaults, the grid does not contain the knobs in use.
+    let plain = args(false);
+    assert_ne!(plain[0]["candidates"][3]["knobs"], r["candidates"][3]["knobs"]);
+}

@@ -6,7 +6,7 @@
 
 use testbed::controllers::ControllerKind;
 use testbed::perception::PerceptionConfig;
-use testbed::roads::bench::{bench_roads, bench_runs, summarize, BenchConfig};
+use testbed::roads::bench::{bench_roads, bench_run_on, bench_runs, summarize, BenchConfig};
 use testbed::roads::{generate, RoadGenConfig, RoadKind};
 use testbed::scenario::Scale;
 use testbed::sim::{self, SimConfig};
@@ -254,5 +254,24 @@ fn a_figure_eight_lap_stays_on_its_branch_through_the_crossing() {
             worst < 0.25 * sc.road.lane_width,
             "{kind}: |e_y| up to {worst}"
         );
+    }
+}
+
+#[test]
+fn a_road_runs_with_the_knobs_tuned_for_its_scale() {
+    let road = generate(40, &RoadGenConfig::new(Scale::Full)).unwrap();
+    let sim = small(Scale::Full).sim;
+    for kind in [ControllerKind::Pid, ControllerKind::Lqr] {
+        let (full, tenth) = (kind.tuned_knobs(Scale::Full), kind.tuned_knobs(Scale::Tenth));
+        assert_ne!(full, tenth, "{kind}");
+        let rmse = |knobs| {
+            bench_run_on(&road, kind, knobs, &sim)
+                .unwrap()
+                .rmse_lateral_m
+        };
+        let tuned = rmse(None);
+        assert!(tuned.is_finite(), "{kind}");
+        assert_eq!(tuned, rmse(Some(full)), "{kind}");
+        assert_ne!(tuned, rmse(Some(tenth)), "{kind}");
     }
 }

@@ -81,6 +81,7 @@ def test_tuned_controllers_drive_a_loop_of_ones_own(name: str) -> None:
     sc = tb.Scenario.builtin("curve")
     ctrl = tb.controller(name, sc, tb.SimConfig(perception="truth"))
     assert ctrl.name == name.replace("_", "-") and ctrl.knobs == tb.tuned_knobs(name)
+    assert tb.tuned_knobs(name) == tb.tuned_knobs(name, "tenth")
     e = drive(ctrl, sc, 6.0)
     assert np.max(e) < 0.4 * sc.lane_width and np.median(e[90:]) < 0.05, (np.max(e), np.median(e[90:]))
 
@@ -119,3 +120,14 @@ def test_full_size_gains_are_scaled_and_knobs_are_used() -> None:
     assert abs(tuned.steer - mine.steer) > 1e-4
     with pytest.raises(lanempc.LanempcError, match="unknown controller"):
         tb.controller("bang-bang", full)
+
+
+@pytest.mark.parametrize("name", ["mpc", "pid", "stanley", "pure_pursuit", "lqr"])
+def test_knobs_are_tuned_per_scale(name: str) -> None:
+    """A scenario's scale picks the knobs `testbed tune --scale` chose for it
+    (testbed::controllers::ControllerKind::tuned_knobs)."""
+    full = tb.controller(name, tb.Scenario.builtin("curve", "full"), tb.SimConfig(perception="truth"))
+    assert full.knobs == tb.tuned_knobs(name, "full")
+    assert all(k > 0 for k in full.knobs)
+    with pytest.raises(lanempc.LanempcError, match="scale"):
+        tb.tuned_knobs(name, "half")

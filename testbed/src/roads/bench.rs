@@ -174,7 +174,7 @@ pub fn bench_run_on(
         &sc.vehicle(),
         cfg.nominal_speed(sc),
         1.0 / cfg.control_rate_hz,
-        knobs.unwrap_or(kind.tuned_knobs()),
+        knobs.unwrap_or(kind.tuned_knobs(sc.scale)),
         controllers::Servo::of(&cfg),
     )?;
     let mut run = sim::run_with(sc, ctrl.as_mut(), &cfg)?;
