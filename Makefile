@@ -22,8 +22,11 @@ fmt-check:
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings
 
+# lanempc-py and benches have no Rust tests (their code is checked by clippy
+# above; the bindings by pytest, through the release build pip makes); leaving
+# them out saves a debug build of pyo3, numpy and criterion.
 cargo-test:
-	cargo test --workspace
+	cargo test --workspace --exclude lanempc-py --exclude benches
 
 $(VPY):
 	$(PYTHON) -m venv $(VENV)
