@@ -13,12 +13,12 @@
 //! Every controller was tuned by the same procedure with the same budget
 //! ([`crate::tune`]): two knobs per controller ([`ControllerKind::knob_names`],
 //! factors on the `mpc-core` defaults), a 7 × 7 grid of factors from 1/4 to
-//! 4, at each scale on 40 generated training roads of that scale (seeds
-//! 0..40) with ground-truth perception, objective
-//! `RMSE(e_y)/lane_width + RMS(ψ̈)·L/(v·δ̇_max)`. The built-in scenarios, the
-//! generated test roads (seeds 1000..1200) and the camera perception were
-//! not used for tuning. The chosen factors are
-//! [`ControllerKind::tuned_knobs`], one row per [`Scale`].
+//! 4, ground-truth perception, objective
+//! `RMSE(e_y)/lane_width + RMS(ψ̈)·L/(v·δ̇_max)`. At full size on 40 generated
+//! training roads (seeds 0..40); at 1:10 on the `straight` and `curve`
+//! scenarios, the MPC by hand (see [`ControllerKind::tuned_knobs`]). The
+//! generated test roads (seeds 1000..1200) and the camera were not used for
+//! tuning.
 
 use mpc_core::lqr::{Lqr, LqrConfig};
 use mpc_core::mpc::{
@@ -115,21 +115,30 @@ impl ControllerKind {
         }
     }
 
-    /// The knob factors [`build`] uses at `scale`: the best of the 7 × 7
-    /// grid of [`crate::tune`] (`testbed tune --scale S`, the generated
-    /// training roads of seeds 0..40 at that scale, ground truth), with the
-    /// objective J at the defaults and at the chosen knobs in the comments.
-    /// The same procedure and budget for every controller; factors on the
-    /// grid's edge (0.25 or 4) are kept there, the grid was not widened for
-    /// one controller. A scenario's [`Scale`] picks the row, whatever car it
-    /// carries.
+    /// The knob factors [`build`] uses at `scale` (a scenario's [`Scale`]
+    /// picks the row, whatever car it carries).
+    ///
+    /// Full size: the best of the 7 × 7 grid of [`crate::tune`] (`testbed
+    /// tune --scale full`: the generated full-size training roads of seeds
+    /// 0..40, ground truth), the same procedure and budget for all five;
+    /// factors on the grid's edge (0.25 or 4) are kept there.
+    ///
+    /// 1:10: the same grid on the `straight` and `curve` scenarios at 1:10
+    /// (the procedure before the road generator existed), except the MPC,
+    /// whose factors were re-chosen by hand after its structural fix
+    /// (equilibrium reference, exact terminal cost, observer, servo model,
+    /// time stages) on every built-in scenario at both scales plus the odd
+    /// roads in `testbed/scenarios/`. Re-tuning this row on the generated
+    /// 1:10 roads is still to do (issue 12 item 5; the result is in the
+    /// README).
     pub fn tuned_knobs(self, scale: Scale) -> [f64; 2] {
         match (scale, self) {
-            (Scale::Tenth, Self::Mpc) => [4.0, 4.0],
-            (Scale::Tenth, Self::Pid) => [1.0, 0.63],
-            (Scale::Tenth, Self::Stanley) => [1.6, 1.0],
-            (Scale::Tenth, Self::PurePursuit) => [1.0, 0.4],
-            (Scale::Tenth, Self::Lqr) => [1.0, 0.25],
+            (Scale::Tenth, Self::Mpc) => [1.8, 12.0],
+            // Objective J on `straight` and `curve` at (1, 1) -> at these knobs:
+            (Scale::Tenth, Self::Pid) => [0.4, 0.25], // 0.0536 -> 0.0431
+            (Scale::Tenth, Self::Stanley) => [0.63, 1.0], // 0.0416 -> 0.0400
+            (Scale::Tenth, Self::PurePursuit) => [0.4, 1.6], // 0.0364 -> 0.0361
+            (Scale::Tenth, Self::Lqr) => [0.4, 4.0], // 0.0417 -> 0.0380
             // Full size, J at (1, 1) -> at these knobs ("fails": a training
             // road left or not completed):
             (Scale::Full, Self::Mpc) => [2.5, 4.0], // 0.0867 -> 0.0852
