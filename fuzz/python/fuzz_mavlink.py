@@ -37,8 +37,13 @@ After every delivered message the readers drive.py's loop calls (``state``,
 ``age``, ``heartbeat_age``, ``implausible``, ``pose_enu``) are checked: finite
 speed and yaw rate within the limits, ages >= 0 (or inf before the first
 message), a finite wrapped yaw. Prints one markdown row per target with the
-count of inputs; exits 1 on the first failure (hypothesis shrinks it and prints
-the minimal input).
+count of inputs; exits 1 on the first failure (hypothesis shrinks it; the error
+names the minimal failing input).
+
+Each hypothesis example is a batch of ``BATCH`` inputs decoded from bytes (see
+``Choices``): the same kinds of parts and messages as per-field strategies gave,
+at a fraction of hypothesis' cost per input; every input is checked on its own
+and counted.
 """
 
 from __future__ import annotations
@@ -47,6 +52,7 @@ import argparse
 import math
 import os
 import socket
+import struct
 import sys
 import time
 from pathlib import Path
@@ -70,6 +76,12 @@ VEHICLE = 1  # Link.target_system until wait_vehicle learns another
 LIMITS = RL.TelemetryLimits.for_car(3.0, 0.4189, 0.26)
 #: Timeout (s) of one recv; only reached when a property already failed.
 RECV_TIMEOUT = 30.0
+#: Timeout (s) of one ``link.recv`` poll. pymavlink's stream parser sometimes
+#: returns nothing with bytes still buffered, and ``recv_match`` then waits
+#: half the timeout before parsing on: drive.py's 0.05 s cost ~25 ms each time
+#: (a sixth of the stream target's time). The poll is repeated until
+#: ``RECV_TIMEOUT`` either way, so only the wait shrinks.
+POLL = 0.0005
 SENTINEL_SYS = 77  # never generated as a source system below
 FLUSH = 20  # sentinel frames after a stream: 20 x 21 bytes > the longest frame (280)
 
@@ -101,22 +113,134 @@ def is_sentinel(msg: Any) -> bool:
 
 
 # ---- inputs -------------------------------------------------------------------------
+#
+# Hypothesis draws one byte string per example; ``Choices`` reads it as the
+# sequence of choices of the generators below (FuzzedDataProvider style: zeros past
+# its end, the simplest choice), so a list of 8 parts costs one hypothesis draw
+# instead of ~150 (each ~30 us, the whole cost of the old per-field strategies) and
+# one example holds ``BATCH`` inputs, each decoded from its own ``SLICE`` bytes and
+# checked on its own. Shrinking works on the bytes: zeroed bytes decode to the
+# simplest values (0, empty, the first alternative).
 
-floats = st.one_of(
-    st.floats(allow_nan=True, allow_infinity=True, width=32),
-    st.sampled_from([0.0, -0.0, 1e30, -1e30, 3.4e38, float("nan"), float("inf"), 2.0, -2.0]),
-    st.floats(-100, 100),
-)
-ints = st.one_of(st.integers(-(2**40), 2**40), st.integers(0, 255), st.integers(0, 65535))
+BATCH = 12  # inputs per hypothesis example
+SLICE = 640  # bytes per input (a typical input reads ~350; past the end: zeros)
+
+
+class Choices:
+    """A byte string read as a sequence of choices."""
+
+    __slots__ = ("b", "i")
+
+    def __init__(self, data: bytes) -> None:
+        self.b, self.i = data, 0
+
+    def take(self, n: int) -> bytes:
+        s = self.b[self.i : self.i + n]
+        self.i += n
+        return s if len(s) == n else s + bytes(n - len(s))
+
+    def u8(self) -> int:
+        i = self.i
+        self.i = i + 1
+        return self.b[i] if i < len(self.b) else 0
+
+    def uint(self, nbytes: int) -> int:
+        return int.from_bytes(self.take(nbytes), "little")
+
+    def below(self, n: int) -> int:
+        """Uniform-ish in 0..n-1 (n <= 65536)."""
+        return (self.u8() if n <= 256 else self.uint(2)) % n
+
+    def pick(self, seq: Any) -> Any:
+        return seq[self.below(len(seq))]
+
+    def binary(self, max_size: int, min_size: int = 0) -> bytes:
+        """Mostly short (as hypothesis' binary: a few bytes), sometimes up to ``max_size``."""
+        n = self.u8()
+        size = n % 17 if n < 192 else self.uint(2) % (max_size + 1)
+        return self.take(max(min_size, min(size, max_size)))
+
+
+FLOAT_SPECIALS = [0.0, -0.0, 1e30, -1e30, 3.4e38, float("nan"), float("inf"), 2.0, -2.0]
+FLOAT32 = struct.Struct("<f")
+INT_EDGES = [-1, -128, 127, 128, 256, 65536, -(2**31), 2**31 - 1, 2**31, 2**32 - 1, 2**32, 2**40, -(2**40)]
+
+
+def d_float(c: Choices) -> float:
+    """Any float32 (NaN, infinities, subnormals), a special value, or -100..100."""
+    k = c.u8() % 3
+    if k == 0:
+        return float(FLOAT32.unpack(c.take(4))[0])
+    if k == 1:
+        return float(c.pick(FLOAT_SPECIALS))
+    return c.uint(4) / 2**31 * 100.0 - 100.0
+
+
+def d_int(c: Choices) -> int:
+    """-2**40..2**40 (zigzag: 0 first), 0..255, 0..65535, or an edge value."""
+    k = c.u8() % 4
+    if k == 0:
+        v = c.uint(6) % (2**41 + 1)
+        return v // 2 if v % 2 == 0 else -(v + 1) // 2
+    if k == 1:
+        return c.u8()
+    if k == 2:
+        return c.uint(2)
+    return int(c.pick(INT_EDGES))
+
+
 KINDS = ["HEARTBEAT", "VFR_HUD", "ATTITUDE", "LOCAL_POSITION_NED", "COMMAND_ACK", "PARAM_VALUE"]
-#: (kind, 6 floats, 6 ints, param id, source system)
-message = st.tuples(
-    st.sampled_from(KINDS),
-    st.lists(floats, min_size=6, max_size=6),
-    st.lists(ints, min_size=6, max_size=6),
-    st.one_of(st.binary(max_size=20), st.sampled_from([b"WP_SPEED", b"\xff\xfe", b""])),
-    st.sampled_from([VEHICLE, VEHICLE, 2, 255]),
-)
+PARAM_IDS = [b"WP_SPEED", b"\xff\xfe", b""]
+SOURCES = [VEHICLE, VEHICLE, 2, 255]
+MARKERS = [b"\xfd\xff", b"\xfe\xff", b"\xfd\xff\x01", b"\xfd"]
+
+
+def d_message(c: Choices) -> tuple[Any, ...]:
+    """(kind, 6 floats, 6 ints, param id, source system)."""
+    kind = c.pick(KINDS)
+    f = [d_float(c) for _ in range(6)]
+    i = [d_int(c) for _ in range(6)]
+    text = c.binary(20) if c.u8() % 2 == 0 else c.pick(PARAM_IDS)
+    return kind, f, i, text, c.pick(SOURCES)
+
+
+def d_part(c: Choices) -> tuple[Any, ...]:
+    """A part: ("raw", bytes) | ("whole", [messages]) | ("flip", message, index) |
+    ("cut", message, keep) | ("tail", message, garbage). Only "whole" parts are
+    well-formed."""
+    k = c.u8() % 6
+    if k == 0:
+        return ("raw", c.binary(300))
+    if k == 1:
+        return ("raw", c.pick(MARKERS))
+    if k == 2:
+        return ("whole", [d_message(c) for _ in range(1 + c.below(3))])
+    if k == 3:
+        return ("flip", d_message(c), c.below(61))
+    if k == 4:
+        return ("cut", d_message(c), c.below(41))
+    return ("tail", d_message(c), c.binary(30, min_size=1))
+
+
+def d_parts(c: Choices) -> list[Any]:
+    """1 to 8 parts."""
+    return [d_part(c) for _ in range(1 + c.below(8))]
+
+
+def d_messages(c: Choices) -> list[Any]:
+    """1 to 8 messages."""
+    return [d_message(c) for _ in range(1 + c.below(8))]
+
+
+#: One hypothesis example: ``BATCH`` inputs, each ``SLICE`` bytes drawn as one
+#: integer (hypothesis draws bytes one at a time, an integer at once; its
+#: small integers are inputs of mostly zeros, the simple end).
+batch = st.lists(st.integers(0, 2 ** (8 * SLICE) - 1), min_size=BATCH, max_size=BATCH)
+
+
+def inputs(data: list[int], decode: Callable[[Choices], Any]) -> list[Any]:
+    """The inputs of one example."""
+    return [decode(Choices(x.to_bytes(SLICE, "little"))) for x in data]
 
 
 def build(kind: str, f: list[float], i: list[int], text: bytes) -> Any:
@@ -141,19 +265,6 @@ def frame(m: tuple[Any, ...]) -> bytes:
         return bytes(build(kind, f, i, text).pack(packer(src)))
     except Exception:  # noqa: BLE001 - values outside the wire format
         return b""
-
-
-#: A part: ("raw", bytes) | ("whole", [frames]) | ("flip", frame, index) |
-#: ("cut", frame, keep) | ("tail", frame, garbage). Only "whole" parts are
-#: well-formed.
-part = st.one_of(
-    st.tuples(st.just("raw"), st.binary(max_size=300)),
-    st.tuples(st.just("raw"), st.sampled_from([b"\xfd\xff", b"\xfe\xff", b"\xfd\xff\x01", b"\xfd"])),
-    st.tuples(st.just("whole"), st.lists(message, min_size=1, max_size=3)),
-    st.tuples(st.just("flip"), message, st.integers(0, 60)),
-    st.tuples(st.just("cut"), message, st.integers(0, 40)),
-    st.tuples(st.just("tail"), message, st.binary(min_size=1, max_size=30)),
-)
 
 
 def render(p: tuple[Any, ...]) -> tuple[bytes, Optional[list[Any]]]:
@@ -210,7 +321,7 @@ def receive(link: Any, lost: str) -> Any:
     iterating when it arrives)."""
     deadline = time.monotonic() + RECV_TIMEOUT
     while time.monotonic() < deadline:
-        msg = link.recv(0.05)
+        msg = link.recv(POLL)
         if msg is not None:
             yield msg
     raise AssertionError(lost)
@@ -351,16 +462,6 @@ def run_fields(link: Any, msgs: list[tuple[Any, ...]]) -> None:
 # ---- targets ------------------------------------------------------------------------
 
 
-def guarded(rig: Any, exchange: Callable[[], None]) -> None:
-    """Run one exchange; after a failure, reopen the rig so that hypothesis'
-    next example (shrinking) starts clean, and re-raise."""
-    try:
-        exchange()
-    except BaseException:
-        rig.reopen()
-        raise
-
-
 def fuzz_settings(n: int, derandomize: bool) -> Any:
     """``n`` examples, no deadline (the machine is shared), no example database
     (runs do not depend on earlier ones); ``derandomize``: a fixed sequence of
@@ -374,69 +475,75 @@ def fuzz_settings(n: int, derandomize: bool) -> Any:
     )
 
 
+def batched(rig: Any, decode: Callable[[Choices], Any], check: Callable[[Any], None]) -> Callable[[list[int]], None]:
+    """The test body of one example: its ``BATCH`` inputs, each checked on its own
+    and counted; a failure names the input (hypothesis then shrinks the bytes)."""
+
+    def run(data: list[int]) -> None:
+        for k, x in enumerate(inputs(data, decode)):
+            CALLS[0] += 1
+            try:
+                check(x)
+            except BaseException as e:
+                if rig is not None:
+                    rig.reopen()
+                raise AssertionError(f"input {k} of the example failed: {x!r}") from e
+
+    return run
+
+
+def examples(n: int) -> int:
+    """Hypothesis examples for ``n`` inputs."""
+    return max(1, -(-n // BATCH))
+
+
+def run_target(rig: Any, n: int, derandomize: bool, decode: Callable[[Choices], Any], check: Callable[[Any], None]) -> None:
+    test = fuzz_settings(examples(n), derandomize)(given(batch)(batched(rig, decode, check)))
+    try:
+        test()
+    finally:
+        rig.close()
+
+
 def target_datagrams(n: int, derandomize: bool = False) -> None:
     rig = UdpRig()
 
-    @fuzz_settings(n, derandomize)
-    @given(st.lists(part, min_size=1, max_size=8))
-    def run(parts: list[Any]) -> None:
-        CALLS[0] += 1
+    def check(parts: list[Any]) -> None:
         fresh(rig.link)
-        guarded(rig, lambda: rig.exchange([render(p) for p in parts]))
+        rig.exchange([render(p) for p in parts])
 
-    try:
-        run()
-    finally:
-        rig.close()
+    run_target(rig, n, derandomize, d_parts, check)
 
 
 def target_stream(n: int, derandomize: bool = False) -> None:
     rig = TcpRig()
 
-    @fuzz_settings(n, derandomize)
-    @given(st.lists(part, min_size=1, max_size=8))
-    def run(parts: list[Any]) -> None:
-        CALLS[0] += 1
+    def check(parts: list[Any]) -> None:
         fresh(rig.link)
-        guarded(rig, lambda: rig.exchange(b"".join(render(p)[0] for p in parts)))
+        rig.exchange(b"".join(render(p)[0] for p in parts))
 
-    try:
-        run()
-    finally:
-        rig.close()
+    run_target(rig, n, derandomize, d_parts, check)
 
 
 def target_fields(n: int, derandomize: bool = False) -> None:
     rig = UdpRig()  # a real Link; nothing is sent on it
 
-    @fuzz_settings(n, derandomize)
-    @given(st.lists(message, min_size=1, max_size=8))
-    def run(msgs: list[Any]) -> None:
-        CALLS[0] += 1
+    def check(msgs: list[Any]) -> None:
         run_fields(rig.link, msgs)
 
-    try:
-        run()
-    finally:
-        rig.close()
+    run_target(rig, n, derandomize, d_messages, check)
 
 
 def target_sequences(n: int, derandomize: bool = False) -> None:
     rig = UdpRig()
     fresh(rig.link)
 
-    @fuzz_settings(n, derandomize)
-    @given(st.lists(part, min_size=1, max_size=8))
-    def run(parts: list[Any]) -> None:
+    def check(parts: list[Any]) -> None:
         # One session: the telemetry (and pymavlink's per-system state) lives on.
-        CALLS[0] += 1
         for p in parts:
-            guarded(rig, lambda: rig.exchange([render(p)]))
+            rig.exchange([render(p)])
 
-    try:
-        run()
-    finally:
-        rig.close()
+    run_target(rig, n, derandomize, d_parts, check)
 
 
 TARGETS: dict[str, Callable[..., None]] = {
