@@ -138,7 +138,7 @@ impl ControllerKind {
             (Scale::Tenth, Self::Pid) => [0.4, 0.25], // 0.0536 -> 0.0431
             (Scale::Tenth, Self::Stanley) => [0.63, 1.0], // 0.0416 -> 0.0400
             (Scale::Tenth, Self::PurePursuit) => [0.4, 1.6], // 0.0364 -> 0.0361
-            (Scale::Tenth, Self::Lqr) => [0.4, 4.0], // 0.0417 -> 0.0380
+            (Scale::Tenth, Self::Lqr) => [0.4, 4.0],  // 0.0417 -> 0.0380
             // Full size, J at (1, 1) -> at these knobs ("fails": a training
             // road left or not completed):
             (Scale::Full, Self::Mpc) => [2.5, 4.0], // 0.0867 -> 0.0852

@@ -542,5 +542,8 @@ fn tune_around_in_use_scales_the_grid_by_the_knobs_in_use() {
     assert_eq!(r["candidates"][3]["objective"], r["in_use"]["objective"]);
     // Centred on the defaults, the grid does not contain the knobs in use.
     let plain = args(false);
-    assert_ne!(plain[0]["candidates"][3]["knobs"], r["candidates"][3]["knobs"]);
+    assert_ne!(
+        plain[0]["candidates"][3]["knobs"],
+        r["candidates"][3]["knobs"]
+    );
 }

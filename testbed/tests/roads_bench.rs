@@ -262,7 +262,10 @@ fn a_road_runs_with_the_knobs_tuned_for_its_scale() {
     let road = generate(40, &RoadGenConfig::new(Scale::Full)).unwrap();
     let sim = small(Scale::Full).sim;
     for kind in [ControllerKind::Pid, ControllerKind::Lqr] {
-        let (full, tenth) = (kind.tuned_knobs(Scale::Full), kind.tuned_knobs(Scale::Tenth));
+        let (full, tenth) = (
+            kind.tuned_knobs(Scale::Full),
+            kind.tuned_knobs(Scale::Tenth),
+        );
         assert_ne!(full, tenth, "{kind}");
         let rmse = |knobs| {
             bench_run_on(&road, kind, knobs, &sim)
