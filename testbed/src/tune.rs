@@ -145,9 +145,9 @@ pub fn tune(
     tune_around(kind, [1.0, 1.0], scenarios, factors, cfg)
 }
 
-/// Like [`tune`], with the grid centred on the knobs `center` (finite,
-/// > 0): the candidates are `[center[0]·a, center[1]·b]` for `a`, `b` in
-/// `factors`. A second round around the first round's best refines it
+/// Like [`tune`], with the grid centred on the knobs `center` (finite and
+/// positive): the candidates are `[center[0]·a, center[1]·b]` for `a`, `b`
+/// in `factors`. A second round around the first round's best refines it
 /// with the same budget for every controller (`testbed tune
 /// --around-in-use`).
 pub fn tune_around(
