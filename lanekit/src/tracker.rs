@@ -239,6 +239,13 @@ pub struct FilterConfig {
     pub max_offset_std: f64,
     /// The lane is lost when the heading's standard deviation exceeds this, rad.
     pub max_heading_std: f64,
+    /// Longest distance the car may travel between two predictions, m. The
+    /// lane model was seen over the view's few metres ahead; a larger step
+    /// (a long gap between frames, or an absurd odometry speed) is not
+    /// extrapolated: the prediction fails and the lane is found anew in
+    /// the frame. Default 20 m for a 3.7 m lane (scaled with the lane
+    /// width): 2.7 s at 7.5 m/s.
+    pub max_step_m: f64,
 }
 
 impl Default for FilterConfig {
@@ -269,6 +276,7 @@ impl Default for FilterConfig {
             gate_max_px: 40.0,
             max_offset_std: 0.5,
             max_heading_std: 0.1,
+            max_step_m: 20.0,
         }
     }
 }
@@ -290,6 +298,7 @@ impl FilterConfig {
             transition_curvature_rate_std: d.transition_curvature_rate_std / (k * k),
             correlation_length_m: d.correlation_length_m * k,
             max_offset_std: d.max_offset_std * k,
+            max_step_m: d.max_step_m * k,
             ..d
         }
     }
@@ -321,6 +330,7 @@ impl FilterConfig {
             self.gate_max_px,
             self.max_offset_std,
             self.max_heading_std,
+            self.max_step_m,
         ];
         let ok = nonneg.iter().all(|v| v.is_finite() && *v >= 0.0)
             && pos.iter().all(|v| v.is_finite() && *v > 0.0)
@@ -557,15 +567,22 @@ impl LaneFilter {
     }
 
     /// Prediction to the next frame (see the [module docs](self)). Returns
-    /// `false` (state unchanged) when the propagation fails.
+    /// `false` (state unchanged) when the propagation fails, or when the
+    /// step is longer than [`FilterConfig::max_step_m`] or turns by more
+    /// than a quarter circle.
     pub fn predict(&mut self, motion: &Motion) -> bool {
         let (odo, sigma_r) = self.odometry_of(motion);
+        // A step beyond what the lane model covers, or a turn of more than a
+        // quarter circle, is not extrapolated (FilterConfig::max_step_m).
+        let (d, dpsi) = odo.displacement();
+        if !(d[0].hypot(d[1]) <= self.cfg.max_step_m && dpsi.abs() <= std::f64::consts::FRAC_PI_2) {
+            return false;
+        }
         let tr = self.transition;
         let Some(x1) = Self::propagate(&mut self.scratch, &self.x, tr, &odo) else {
             return false;
         };
         // The foot's advance along the centre line (for the transition).
-        let (d, _) = odo.displacement();
         let (sn, cs) = self.x[HEADING].sin_cos();
         let foot_ds = d[0] * cs + d[1] * sn;
         // Jacobians by central differences.

@@ -4,7 +4,9 @@
 #![allow(clippy::unwrap_used)]
 
 use lanekit::arc::LaneArc;
-use lanekit::tracker::{Clothoid, LaneFilter, LaneState, Odometry, StateVector};
+use lanekit::tracker::{
+    Clothoid, FilterConfig, LaneFilter, LaneState, Motion, Odometry, StateMatrix, StateVector,
+};
 
 /// Fresnel integrals `∫₀ᵗ cos(π σ²/2) dσ`, `∫₀ᵗ sin(π σ²/2) dσ` by their
 /// power series (converge for all t; accurate for |t| < 3 in f64).
@@ -306,4 +308,35 @@ fn sample_x_follows_a_hairpin_past_its_extreme() {
     for w in out.windows(2) {
         assert!(w[1][2] > w[0][2] - 1e-12);
     }
+}
+
+#[test]
+fn a_step_beyond_the_lane_model_is_not_extrapolated() {
+    // A 1:10 lane (0.8 m): max_step_m = 20 m · 0.8 / 3.7 = 4.3 m. A step
+    // inside it predicts; a longer one (a 10 s gap, or an absurd speed) or a
+    // turn of more than a quarter circle fails and leaves the state as it was.
+    let cfg = FilterConfig::for_lane_width(0.8);
+    assert!((cfg.max_step_m - 20.0 * 0.8 / 3.7).abs() < 1e-12);
+    let st = circle_state([0.3, 5.0], 5.0, [0.0, 0.05, 0.08], 0.8);
+    let p = StateMatrix::from_diagonal(&StateVector::new(1e-4, 1e-4, 1e-6, 1e-8, 1e-4));
+    let new = || LaneFilter::new(cfg, st, p).unwrap();
+    let mut f = new();
+    assert!(f.predict(&Motion::Odometry(Odometry::new(1.5, 0.0, 0.1))));
+    assert!(f.predict(&Motion::Odometry(Odometry::new(4.0, 0.0, 1.0))));
+    for odo in [
+        Odometry::new(1.5, 0.0, 3.0),
+        Odometry::new(1e300, 0.0, 0.1),
+        Odometry::new(-1e300, 0.0, 0.1),
+        Odometry::new(0.1, 20.0, 0.1),
+    ] {
+        let mut f = new();
+        let before = *f.vector();
+        assert!(!f.predict(&Motion::Odometry(odo)), "{odo:?}");
+        assert_eq!(*f.vector(), before);
+    }
+    let mut f = new();
+    assert!(!f.predict(&Motion::Speed(1e300)));
+    let mut bad = cfg;
+    bad.max_step_m = 0.0;
+    assert!(bad.validate().is_err());
 }
