@@ -176,8 +176,10 @@ impl Motion {
 
 /// Parameters of the lane filter (noise densities, priors, gates and the
 /// lost bound). Units as stated per field; "per metre" means per metre the
-/// car travels.
+/// car travels. A serialised config without a field (one saved before the
+/// field existed) reads it from [`Default`].
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct FilterConfig {
     /// Use the filter (`false`: the per-frame detector with exponential
     /// smoothing of earlier versions, no covariance).
