@@ -108,7 +108,6 @@ impl SparseGrid {
         self.blocks[(self.top[b] as usize - 1) * BLOCK * BLOCK + i] = v;
     }
 
-    /// Coordinates of the non-zero entries (blocks must not be compressed).
     /// The tiles of the next coarser level (half the resolution) that
     /// cover this grid's tiles, sorted, each once.
     fn parent_keys(&self) -> Vec<(usize, usize)> {
@@ -122,6 +121,7 @@ impl SparseGrid {
         parents
     }
 
+    /// Coordinates of the non-zero entries (blocks must not be compressed).
     fn keys(&self) -> Vec<(usize, usize)> {
         let mut out = Vec::new();
         for (b, &t) in self.top.iter().enumerate() {
