@@ -473,10 +473,10 @@ fn seed_experiment_json_has_summaries_and_comparisons() {
     assert_eq!(files, ["comparison.json", "report.md", "summary.json"]);
 }
 
-#[test]
-fn tune_evaluates_the_grid_and_reports_the_best() {
-    // Two factors → a 2 × 2 grid for PID on short straight and curve runs.
-    let v = json(&[
+/// `testbed --json tune` of PID on the 2 × 2 grid of factors {0.5, 1} with
+/// 3 s runs, plus `extra` arguments.
+fn tune_pid_2x2(extra: &[&str]) -> Value {
+    let mut a = vec![
         "--json",
         "tune",
         "--controllers",
@@ -485,7 +485,15 @@ fn tune_evaluates_the_grid_and_reports_the_best() {
         "0.5,1",
         "--duration",
         "3",
-    ]);
+    ];
+    a.extend_from_slice(extra);
+    json(&a)
+}
+
+#[test]
+fn tune_evaluates_the_grid_and_reports_the_best() {
+    // Two factors → a 2 × 2 grid for PID on short straight and curve runs.
+    let v = tune_pid_2x2(&[]);
     let r = &v.as_array().unwrap()[0];
     assert_eq!(r["controller"], "pid");
     let cands = r["candidates"].as_array().unwrap();
@@ -502,27 +510,8 @@ fn tune_around_in_use_scales_the_grid_by_the_knobs_in_use() {
     // The same 2 × 2 factors, centred on the full-size PID's knobs in use:
     // the candidates are those knobs times the factors, and the candidate
     // at factors (1, 1) is the controller as every full-size run builds it.
-    let args = |around: bool| {
-        let mut a = vec![
-            "--json",
-            "tune",
-            "--controllers",
-            "pid",
-            "--factors",
-            "0.5,1",
-            "--duration",
-            "3",
-            "--scale",
-            "full",
-            "--train-count",
-            "1",
-        ];
-        if around {
-            a.push("--around-in-use");
-        }
-        json(&a)
-    };
-    let v = args(true);
+    let full = ["--scale", "full", "--train-count", "1"];
+    let v = tune_pid_2x2(&[&full[..], &["--around-in-use"]].concat());
     let r = &v.as_array().unwrap()[0];
     let k = testbed::controllers::ControllerKind::Pid.tuned_knobs(testbed::scenario::Scale::Full);
     let got: Vec<[f64; 2]> = r["candidates"]
@@ -541,7 +530,7 @@ fn tune_around_in_use_scales_the_grid_by_the_knobs_in_use() {
     assert_eq!(got, want);
     assert_eq!(r["candidates"][3]["objective"], r["in_use"]["objective"]);
     // Centred on the defaults, the grid does not contain the knobs in use.
-    let plain = args(false);
+    let plain = tune_pid_2x2(&full);
     assert_ne!(
         plain[0]["candidates"][3]["knobs"],
         r["candidates"][3]["knobs"]
