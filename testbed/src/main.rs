@@ -16,7 +16,7 @@ use serde::Serialize;
 use testbed::controllers::ControllerKind;
 use testbed::experiment::{self, SeedOptions, SweepSpec};
 use testbed::metrics::SCHEMA_VERSION;
-use testbed::perception::PerceptionConfig;
+use testbed::perception::{PerceptionConfig, Renderer};
 use testbed::report;
 use testbed::roads::bench::{self as road_bench, BenchConfig};
 use testbed::roads::{self as gen_roads, RoadGenConfig, RoadKind, SpeedKind};
@@ -325,6 +325,19 @@ struct SimArgs {
     /// tracker only predicts from odometry is trusted that long.
     #[arg(long, value_name = "S", default_value_t = testbed::faults::SafeStopConfig::default().predicted_timeout_s)]
     safe_stop_predicted_timeout: f64,
+
+    /// Renderer of the camera's frames (camera perception only).
+    #[arg(long, value_enum, default_value_t = RendererArg::Reference)]
+    renderer: RendererArg,
+}
+
+/// Which renderer draws the synthetic camera's frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum RendererArg {
+    /// The exact analytic renderer (the default; every published figure).
+    Reference,
+    /// The world-raster renderer, about ten times faster.
+    Fast,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -493,6 +506,13 @@ fn sim_config(
     p: PerceptionConfig,
     speed: Option<f64>,
 ) -> Result<SimConfig, TestbedError> {
+    let mut p = p;
+    if let PerceptionConfig::Camera(c) = &mut p {
+        c.renderer = match s.renderer {
+            RendererArg::Reference => Renderer::Reference,
+            RendererArg::Fast => Renderer::Fast,
+        };
+    }
     let cfg = SimConfig {
         perception: p,
         seed: s.seed,

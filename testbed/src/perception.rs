@@ -47,6 +47,46 @@ pub struct TruthConfig {
 /// Most points of the camera's reference path (preallocated per frame).
 pub const MAX_REFERENCE_POINTS: usize = 100_000;
 
+/// Which of the synthetic camera's two renderers draws the frames
+/// (`lanekit::synth`, module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Renderer {
+    /// `SynthCamera::render_into`: the exact analytic world at every pixel
+    /// (anti-aliased marking coverage). The default: every camera-in-the-loop
+    /// figure and test of this crate was made with it.
+    #[default]
+    Reference,
+    /// `SynthCamera::render_fast_into`: paint and shadows rasterised once in
+    /// world coordinates, each pixel one transform and a few lookups; about
+    /// ten times faster, the same markings to within the raster's resolution
+    /// (its asphalt texture and sensor noise are other draws of the same
+    /// statistics, so its frames differ byte for byte).
+    Fast,
+}
+
+impl Renderer {
+    /// Parses `reference` or `fast` (case-insensitive).
+    pub fn parse(s: &str) -> Result<Self, TestbedError> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "reference" => Ok(Self::Reference),
+            "fast" => Ok(Self::Fast),
+            _ => Err(TestbedError::Unknown {
+                what: "renderer",
+                name: s.to_string(),
+                known: "reference, fast".into(),
+            }),
+        }
+    }
+
+    /// The name [`Renderer::parse`] reads.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Reference => "reference",
+            Self::Fast => "fast",
+        }
+    }
+}
+
 /// Camera-in-the-loop perception.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraConfig {
@@ -79,11 +119,14 @@ pub struct CameraConfig {
     /// the speed as a fraction of it, and of the yaw rate (rad/s), per
     /// frame interval (both ≥ 0).
     pub odometry_noise: (f64, f64),
+    /// The renderer of the frames ([`Renderer::Reference`] by default).
+    pub renderer: Renderer,
 }
 
 impl Default for CameraConfig {
     /// 30 Hz, no latency, no drops, sensor noise 2 grey levels, presets by scale,
-    /// 48 reference points, odometry noise 1 % of the speed and 0.01 rad/s.
+    /// 48 reference points, odometry noise 1 % of the speed and 0.01 rad/s,
+    /// the reference renderer.
     fn default() -> Self {
         Self {
             rate_hz: 30.0,
@@ -97,6 +140,7 @@ impl Default for CameraConfig {
             reference_range_m: None,
             reference_points: 48,
             odometry_noise: (0.01, 0.01),
+            renderer: Renderer::Reference,
         }
     }
 }
@@ -351,6 +395,7 @@ pub(crate) struct CameraState {
     pub samples: Vec<[f64; 4]>,
     last: Option<(f64, [f64; 3])>,
     odo_noise: (f64, f64),
+    renderer: Renderer,
     /// Exposure time of the frame a frozen camera keeps delivering.
     frozen_exposure: Option<f64>,
 }
@@ -378,6 +423,7 @@ impl CameraState {
             samples: vec![[0.0; 4]; c.reference_points],
             last: None,
             odo_noise: c.odometry_noise,
+            renderer: c.renderer,
             frozen_exposure: None,
         })
     }
@@ -429,12 +475,21 @@ impl CameraState {
             // The driver hands out the old buffer again.
             (FrameFault::Frozen, Some(t_old)) => return Ok(t_old),
             (FrameFault::Frozen, None) => {
-                self.cam.render_into(p_ra, &mut self.frame)?;
+                self.render(p_ra)?;
                 self.frozen_exposure = Some(t);
             }
-            _ => self.cam.render_into(p_ra, &mut self.frame)?,
+            _ => self.render(p_ra)?,
         }
         Ok(t)
+    }
+
+    /// Renders the frame seen from `p_ra` with the configured renderer.
+    fn render(&mut self, p_ra: [f64; 3]) -> Result<(), TestbedError> {
+        match self.renderer {
+            Renderer::Reference => self.cam.render_into(p_ra, &mut self.frame)?,
+            Renderer::Fast => self.cam.render_fast_into(p_ra, &mut self.frame)?,
+        }
+        Ok(())
     }
 
     /// The detection's centre line in the world: `out` is cleared and, unless

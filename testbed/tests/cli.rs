@@ -121,6 +121,50 @@ fn run_prints_the_summary_json_and_writes_outputs() {
     assert!(md.contains("| mpc |"), "{md}");
 }
 
+/// `--renderer fast` draws the camera's frames with the other renderer: the
+/// run succeeds and its perceived lane differs from the reference's; an
+/// unknown renderer is a usage error naming the known ones.
+#[test]
+fn the_renderer_option_switches_the_camera_renderer() {
+    let run = |r: &str| {
+        json(&[
+            "run",
+            "--scenario",
+            "curve",
+            "--controller",
+            "pid",
+            "--duration",
+            "1",
+            "--renderer",
+            r,
+            "--json",
+        ])["controllers"][0]
+            .clone()
+    };
+    let (reference, fast) = (run("reference"), run("fast"));
+    for c in [&reference, &fast] {
+        assert_eq!(c["completed"], true, "{c}");
+        assert!(c["perception_time_us_p50"].as_f64().unwrap() > 0.0, "{c}");
+    }
+    assert_ne!(
+        reference["rmse_lateral_m"], fast["rmse_lateral_m"],
+        "other frames, other run"
+    );
+    fails(
+        &[
+            "run",
+            "--scenario",
+            "curve",
+            "--controller",
+            "pid",
+            "--renderer",
+            "raytrace",
+        ],
+        2,
+        &["raytrace", "reference", "fast"],
+    );
+}
+
 #[test]
 fn compare_runs_every_controller_in_order() {
     let v = json(&[

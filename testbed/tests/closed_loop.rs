@@ -6,7 +6,7 @@
 #![allow(clippy::unwrap_used)]
 
 use testbed::controllers::ControllerKind;
-use testbed::perception::{CameraConfig, PerceptionConfig, TruthConfig};
+use testbed::perception::{CameraConfig, PerceptionConfig, Renderer, TruthConfig};
 use testbed::record::{LaneState, Run};
 use testbed::scenario::{Scale, Scenario};
 use testbed::sim::{run, SimConfig};
@@ -143,12 +143,29 @@ fn same_seed_same_run_other_seed_other_noise() {
     );
 }
 
+fn rms(v: &[f64]) -> f64 {
+    (v.iter().map(|x| x * x).sum::<f64>() / v.len().max(1) as f64).sqrt()
+}
+
+/// MPC completes both roads with truth, with the camera and with the camera
+/// drawn by the fast renderer; the fast renderer's run is another draw of
+/// the same frames (its perceived offsets differ), and its lateral RMSE is
+/// the reference renderer's to within 25 % + 0.5 mm.
 #[test]
 fn mpc_completes_lane_change_and_curve_with_both_perceptions() {
     let mut fails = Vec::new();
+    let fast = PerceptionConfig::Camera(CameraConfig {
+        renderer: Renderer::Fast,
+        ..CameraConfig::default()
+    });
     for name in ["lane-change", "curve"] {
         let sc = Scenario::builtin(name, Scale::Tenth).unwrap();
-        for p in [PerceptionConfig::truth(), PerceptionConfig::camera()] {
+        let mut runs = Vec::new();
+        for p in [
+            PerceptionConfig::truth(),
+            PerceptionConfig::camera(),
+            fast.clone(),
+        ] {
             let r = run(&sc, ControllerKind::Mpc, &cfg(p, None)).unwrap();
             println!("{}", describe(&r));
             let end = r.series.s.last().copied().unwrap_or(0.0);
@@ -157,6 +174,16 @@ fn mpc_completes_lane_change_and_curve_with_both_perceptions() {
             if !r.completed || !reached || max_abs(&r.series.e_y) >= r.departure_threshold_m {
                 fails.push(format!("{} reached end {reached}", describe(&r)));
             }
+            runs.push(r);
+        }
+        let (reference, fast) = (&runs[1], &runs[2]);
+        assert_ne!(
+            reference.series.e_y_perceived, fast.series.e_y_perceived,
+            "{name}: the fast renderer draws other frames"
+        );
+        let (a, b) = (rms(&reference.series.e_y), rms(&fast.series.e_y));
+        if (a - b).abs() > 0.25 * a + 5e-4 {
+            fails.push(format!("{name}: RMSE reference {a:.5} m, fast {b:.5} m"));
         }
     }
     assert!(fails.is_empty(), "{fails:#?}");
