@@ -499,6 +499,12 @@ pub struct PySimConfig {
     /// fraction, yaw rate rad/s)`` standard deviations per frame interval (>= 0).
     #[pyo3(get, set)]
     odometry_noise: (f64, f64),
+    /// Camera: the renderer of the frames, ``"reference"`` (the exact
+    /// analytic renderer, the default and the one every published figure
+    /// was made with) or ``"fast"`` (the world-raster renderer, about ten
+    /// times faster; the same markings to within its raster's resolution).
+    #[pyo3(get, set)]
+    renderer: String,
     camera: Option<lanekit::camera::CameraModel>,
     mount: Option<lanekit::geometry::CameraMount>,
     pipeline: Option<lanekit::pipeline::PipelineConfig>,
@@ -516,6 +522,7 @@ impl PySimConfig {
             reference_range_m: self.reference_range_m,
             reference_points: self.reference_points,
             odometry_noise: self.odometry_noise,
+            renderer: testbed::perception::Renderer::parse(&self.renderer).unwrap_or_default(),
             camera: self.camera,
             mount: self.mount,
             pipeline: self.pipeline.clone(),
@@ -539,6 +546,7 @@ impl PySimConfig {
                 )))
             }
         };
+        testbed::perception::Renderer::parse(&self.renderer).map_err(input_fail)?;
         let speed_source = match self.speed_source.trim().to_ascii_lowercase().as_str() {
             "scenario" => SpeedSource::Scenario,
             "controller" => SpeedSource::Controller,
@@ -637,6 +645,7 @@ impl PySimConfig {
         safe_stop_timeout_s = 0.25,
         safe_stop_predicted_timeout_s = 0.75,
         odometry_noise = (0.01, 0.01),
+        renderer = "reference",
         camera = None,
         mount = None,
         pipeline = None,
@@ -669,6 +678,7 @@ impl PySimConfig {
         safe_stop_timeout_s: f64,
         safe_stop_predicted_timeout_s: f64,
         odometry_noise: (f64, f64),
+        renderer: &str,
         camera: Option<PyRef<'_, crate::camera::PyCamera>>,
         mount: Option<PyRef<'_, crate::camera::PyCameraMount>>,
         pipeline: Option<crate::lane::PyPipelineConfig>,
@@ -700,6 +710,7 @@ impl PySimConfig {
             safe_stop_timeout_s,
             safe_stop_predicted_timeout_s,
             odometry_noise,
+            renderer: renderer.to_string(),
             camera: camera.map(|c| c.inner),
             mount: mount.map(|m| m.inner),
             pipeline: pipeline.map(|p| p.inner),
@@ -804,7 +815,8 @@ impl PySimConfig {
             safe_stop,
             safe_stop_timeout_s,
             safe_stop_predicted_timeout_s,
-            odometry_noise
+            odometry_noise,
+            renderer
         );
         if self.pipeline.is_some() {
             return Err(input_err(
@@ -834,7 +846,7 @@ impl PySimConfig {
              camera_rate_hz={:?}, drop_probability={:?}, sensor_noise_std={:?}, \
              reference_range_m={}, reference_points={}, faults={:?}, safe_stop={}, \
              safe_stop_timeout_s={:?}, safe_stop_predicted_timeout_s={:?}, \
-             odometry_noise={:?}, camera={}, mount={}, pipeline={}, vehicle={})",
+             odometry_noise={:?}, renderer={:?}, camera={}, mount={}, pipeline={}, vehicle={})",
             self.perception,
             self.control_rate_hz,
             self.plant_rate_hz,
@@ -861,6 +873,7 @@ impl PySimConfig {
             self.safe_stop_timeout_s,
             self.safe_stop_predicted_timeout_s,
             self.odometry_noise,
+            self.renderer,
             self.camera.map_or("None".into(), |c| format!("{c:?}")),
             self.mount.map_or("None".into(), |m| format!("{m:?}")),
             self.pipeline

@@ -71,8 +71,10 @@ def test_fields_round_trip_and_pickle() -> None:
         mount=MOUNT,
         vehicle=vehicle.VehicleParams.bmw_320i(),
         odometry_noise=(0.02, 0.005),
+        renderer="fast",
     )
     back = pickle.loads(pickle.dumps(cfg))
+    assert back.renderer == "fast"
     assert back == cfg
     assert back.camera == CAMERA and back.mount == MOUNT
     assert back.vehicle == vehicle.VehicleParams.bmw_320i()
@@ -83,3 +85,16 @@ def test_fields_round_trip_and_pickle() -> None:
         pickle.dumps(cfg)
     with pytest.raises(lanempc.LanempcError, match="odometry"):
         tb.SimConfig(odometry_noise=(-0.1, 0.0))
+
+
+def test_the_fast_renderer_drives_like_the_reference() -> None:
+    """``renderer="fast"`` draws other frames (another asphalt and noise draw),
+    which the pipeline reads as well as the reference renderer's."""
+    runs = {r: tb.run("curve", "mpc", tb.SimConfig(duration_s=4.0, renderer=r)) for r in ("reference", "fast")}
+    ref, fast = runs["reference"], runs["fast"]
+    assert not np.array_equal(ref["e_y_perceived"], fast["e_y_perceived"])
+    assert fast["summary"]["controllers"][0]["lane_departures"] == 0
+    assert perception_error(fast) < 0.01
+    assert perception_error(fast) < 2 * perception_error(ref) + 0.002
+    with pytest.raises(lanempc.LanempcError, match="renderer"):
+        tb.SimConfig(renderer="raytrace")

@@ -1318,6 +1318,7 @@ class SimConfig:
     safe_stop_timeout_s: float
     safe_stop_predicted_timeout_s: float
     odometry_noise: tuple[float, float]
+    renderer: str
     camera: Camera | None
     mount: CameraMount | None
     pipeline: PipelineConfig | None
@@ -1350,6 +1351,7 @@ class SimConfig:
         safe_stop_timeout_s: float = 0.25,
         safe_stop_predicted_timeout_s: float = 0.75,
         odometry_noise: tuple[float, float] = ...,
+        renderer: str = "reference",
         camera: Camera | None = None,
         mount: CameraMount | None = None,
         pipeline: PipelineConfig | None = None,
