@@ -340,3 +340,22 @@ fn a_step_beyond_the_lane_model_is_not_extrapolated() {
     bad.max_step_m = 0.0;
     assert!(bad.validate().is_err());
 }
+
+/// A `FilterConfig` saved before `max_step_m` existed (the field missing
+/// from its JSON) loads with that field's default and keeps the others;
+/// an empty object is the default config, and a full one round-trips.
+#[test]
+fn a_filter_config_saved_without_a_field_loads_its_default() {
+    let d = FilterConfig::default();
+    let mut old: serde_json::Value = serde_json::to_value(d).unwrap();
+    let obj = old.as_object_mut().unwrap();
+    assert!(obj.remove("max_step_m").is_some());
+    obj.insert("offset_noise".into(), serde_json::json!(0.123));
+    let back: FilterConfig = serde_json::from_value(old).unwrap();
+    assert_eq!(back.max_step_m, d.max_step_m);
+    assert_eq!(back.offset_noise, 0.123);
+    let empty: FilterConfig = serde_json::from_str("{}").unwrap();
+    assert_eq!(empty, d);
+    let round: FilterConfig = serde_json::from_str(&serde_json::to_string(&back).unwrap()).unwrap();
+    assert_eq!(round, back);
+}
