@@ -25,12 +25,24 @@ OSQP and cvxpy time only the QP (they get the matrices lanempc built), so the
 ratios understate lanempc's advantage. Prints medians (µs), ratios and the
 largest difference between the solvers' solutions and lanempc's.
 
-Run from the repository root: python benches/python/mpc_step.py [--repeats R]
+With ``--json-out FILE`` (``make bench-json``) the same two lane changes
+are driven with horizon N = 30 (the testbed's MPC) and the bench.json
+fragment ``{"mpc": ...}`` is written: the whole step's p50 and p99 over
+every step of both (``n30_p50_us``, ``n30_p99_us``, timed inside Rust), and
+over the steps whose QP has an active constraint the median of lanempc's
+whole step and of OSQP's update+solve on the same QP
+(``constrained_median_us``, ``osqp_constrained_median_us``), with the
+largest difference of the first input between the two.
+
+Run from the repository root:
+python benches/python/mpc_step.py [--repeats R] [--horizon N] [--json-out FILE]
 """
 
 import argparse
+import json
 import math
 import time
+from pathlib import Path as FsPath
 
 import cvxpy as cp
 import numpy as np
@@ -53,9 +65,10 @@ def lane_change_path(length):
     return Path(np.stack([x, y], axis=1))
 
 
-def drive(steps, record, steer_rate_max, length):
+def drive(steps, record, steer_rate_max, length, horizon=None):
     params = VehicleParams.f1tenth()
-    mpc = Mpc(params, MpcConfig(time_budget_s=math.inf, v_ref=V, steer_rate_max=steer_rate_max))
+    extra = {} if horizon is None else {"horizon": horizon}
+    mpc = Mpc(params, MpcConfig(time_budget_s=math.inf, v_ref=V, steer_rate_max=steer_rate_max, **extra))
     plant = SingleTrack(params)
     path = lane_change_path(length)
     x = np.array([0.0, 0.0, 0.0, V, 0.0, 0.0, 0.0])
@@ -149,10 +162,10 @@ def cvxpy_replay(qps, repeats):
 
 
 def scenario(args, steer_rate_max, length, label):
-    wall, rust, qps, status, ey = drive(args.steps, True, steer_rate_max, length)
+    wall, rust, qps, status, ey = drive(args.steps, True, steer_rate_max, length, args.horizon)
     walls, rusts = [wall], [rust]
     for _ in range(args.repeats - 1):
-        w, r, _, _, _ = drive(args.steps, False, steer_rate_max, length)
+        w, r, _, _, _ = drive(args.steps, False, steer_rate_max, length, args.horizon)
         walls.append(w)
         rusts.append(r)
     lm_wall = np.median(np.stack(walls, axis=1), axis=1)
@@ -181,19 +194,52 @@ def scenario(args, steer_rate_max, length, label):
         print(f"{name:34s} {med(t):10.1f} {p90(t):10.1f} {med(t) / base:17.2f}")
     hard = np.array([st not in ("unconstrained", "not_applicable") for st in status])
     if hard.any():
-        print(f"  only the {int(hard.sum())} steps that reached the interior-point solver (median us): "
+        print(f"  only the {int(hard.sum())} steps with an active constraint (median us): "
               + ", ".join(f"{name.split(' (')[0]} {med(t[hard]):.1f}" for name, t in rows))
     print(f"max |z_osqp - z_lanempc| = {d_osqp:.2e}, max |z_cvxpy - z_lanempc| = {d_cvx:.2e}")
+    first = max(abs(float(a[0]) - float(b[0])) for a, b in zip(o_x, ref))
+    return {"rust": lm_rust, "osqp": o_t, "hard": hard, "first_input_diff": first}
+
+
+def json_fragment(results, horizon):
+    """bench.json's ``mpc`` key from the scenarios' per-step times (s)."""
+    rust = np.concatenate([r["rust"] for r in results])
+    hard = np.concatenate([r["hard"] for r in results])
+    osqp_t = np.concatenate([r["osqp"] for r in results])
+    us = lambda a, q: round(float(np.percentile(a, q)) * 1e6, 2)  # noqa: E731
+    out = {
+        f"n{horizon}_p50_us": us(rust, 50),
+        f"n{horizon}_p99_us": us(rust, 99),
+        "steps": int(rust.size),
+        "constrained_steps": int(hard.sum()),
+        "first_input_max_diff_vs_osqp": max(r["first_input_diff"] for r in results),
+        "timed": "Mpc.step inside Rust (Diagnostics.solve_time_s); OSQP update+solve of the same QP",
+    }
+    if hard.any():
+        out["constrained_median_us"] = us(rust[hard], 50)
+        out["osqp_constrained_median_us"] = us(osqp_t[hard], 50)
+    return {"mpc": out}
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--horizon", type=int, default=None,
+                    help="MPC horizon N (default: MpcConfig's; 30 with --json-out)")
+    ap.add_argument("--json-out", type=FsPath, help="write the bench.json fragment {'mpc': ...} here")
     args = ap.parse_args()
-    print(f"lanempc {lanempc.__version__}, osqp {osqp.__version__}, cvxpy {cp.__version__}; repeats {args.repeats}")
-    scenario(args, None, 6.0, "lane change over 6 m, f1tenth limits (3.2 rad/s)")
-    scenario(args, 0.3, 1.5, "lane change over 1.5 m, steering rate limit 0.3 rad/s")
+    if args.json_out and args.horizon is None:
+        args.horizon = 30
+    print(f"lanempc {lanempc.__version__}, osqp {osqp.__version__}, cvxpy {cp.__version__}; repeats {args.repeats}"
+          + (f", horizon {args.horizon}" if args.horizon else ""))
+    results = [
+        scenario(args, None, 6.0, "lane change over 6 m, f1tenth limits (3.2 rad/s)"),
+        scenario(args, 0.3, 1.5, "lane change over 1.5 m, steering rate limit 0.3 rad/s"),
+    ]
+    if args.json_out:
+        horizon = args.horizon or MpcConfig().horizon
+        args.json_out.write_text(json.dumps(json_fragment(results, horizon), indent=2) + "\n")
 
 
 if __name__ == "__main__":
