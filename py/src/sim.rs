@@ -139,6 +139,7 @@ impl PyScenario {
                 duration_s: None,
                 initial: None,
                 vehicle: None,
+                appearance: None,
             });
             Ok(Self {
                 file: Some(file),

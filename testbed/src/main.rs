@@ -19,7 +19,7 @@ use testbed::metrics::SCHEMA_VERSION;
 use testbed::perception::{PerceptionConfig, Renderer};
 use testbed::report;
 use testbed::roads::bench::{self as road_bench, BenchConfig};
-use testbed::roads::{self as gen_roads, RoadGenConfig, RoadKind, SpeedKind};
+use testbed::roads::{self as gen_roads, Appearance, RoadGenConfig, RoadKind, SpeedKind};
 use testbed::scenario::{Scale, Scenario};
 use testbed::sim::SimConfig;
 use testbed::speed_plan::SpeedPlan;
@@ -137,6 +137,12 @@ struct RoadGenArgs {
     /// Only this speed profile: constant, ramp or curvature-limited (default: drawn per road).
     #[arg(long, value_name = "KIND")]
     speed_kind: Option<SpeedKind>,
+
+    /// Painting: plain (the scale's default lines) or random (per-side line
+    /// styles, worn paint, shadows, stop lines, crossings; only the camera
+    /// sees them).
+    #[arg(long, default_value = "plain", value_name = "A")]
+    appearance: Appearance,
 }
 
 impl RoadGenArgs {
@@ -144,6 +150,7 @@ impl RoadGenArgs {
         RoadGenConfig {
             kind: self.kind,
             speed: self.speed_kind,
+            appearance: self.appearance,
             ..RoadGenConfig::new(self.scale.into())
         }
     }
@@ -185,6 +192,10 @@ struct BenchRoadsArgs {
     /// Write bench-roads.json into this folder.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+
+    /// Renderer of the camera's frames (camera perception only).
+    #[arg(long, value_enum, default_value_t = RendererArg::Reference)]
+    renderer: RendererArg,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -501,20 +512,24 @@ fn perception(p: PerceptionArg, noise: Option<f64>) -> PerceptionConfig {
     }
 }
 
+/// `p` with the camera's renderer set to `r` (truth unchanged).
+fn with_renderer(mut p: PerceptionConfig, r: RendererArg) -> PerceptionConfig {
+    if let PerceptionConfig::Camera(c) = &mut p {
+        c.renderer = match r {
+            RendererArg::Reference => Renderer::Reference,
+            RendererArg::Fast => Renderer::Fast,
+        };
+    }
+    p
+}
+
 fn sim_config(
     s: &SimArgs,
     p: PerceptionConfig,
     speed: Option<f64>,
 ) -> Result<SimConfig, TestbedError> {
-    let mut p = p;
-    if let PerceptionConfig::Camera(c) = &mut p {
-        c.renderer = match s.renderer {
-            RendererArg::Reference => Renderer::Reference,
-            RendererArg::Fast => Renderer::Fast,
-        };
-    }
     let cfg = SimConfig {
-        perception: p,
+        perception: with_renderer(p, s.renderer),
         seed: s.seed,
         speed,
         duration_s: s.duration,
@@ -1110,7 +1125,7 @@ fn bench_roads(a: &BenchRoadsArgs, json: bool) -> Result<(), TestbedError> {
         count: a.gen.count,
         controllers: a.controllers.clone(),
         sim: SimConfig {
-            perception: perception(a.perception, None),
+            perception: with_renderer(perception(a.perception, None), a.renderer),
             duration_s: a.duration,
             ..SimConfig::default()
         },

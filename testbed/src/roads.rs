@@ -69,6 +69,7 @@
 //! assert_eq!(testbed::scenario::Scenario::from_toml_str(&toml).unwrap(), road.scenario);
 //! ```
 
+mod appearance;
 pub mod bench;
 mod geometry;
 
@@ -173,15 +174,34 @@ named_enum!(Feature, "road feature", Straight => "straight", Bend => "bend", SBe
 /// The appearance is drawn from its own random stream after the geometry
 /// and the speed, so adding appearance options never changes a seed's
 /// road. `Plain` leaves every painting key of the scenario file at the
-/// scale's default (`RoadStyle::f1tenth` / `scenario::full_size_style`).
-/// Richer styles (marking styles, wear, shadows, crossings, stop lines) plug
-/// in here as new variants, drawn in [`apply_appearance`].
+/// scale's default (`RoadStyle::f1tenth` / `scenario::full_size_style`);
+/// `Random` draws per-side line styles, a centre line, worn paint, shadows,
+/// stop lines and crossings (module `roads::appearance`, table of
+/// probabilities there), drawn in [`apply_appearance`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Appearance {
     /// The scale's default painting.
     #[default]
     Plain,
+    /// Random line styles, wear, shadows, stop lines and crossings.
+    Random,
+}
+
+impl std::str::FromStr for Appearance {
+    type Err = TestbedError;
+    /// `plain` or `random` (case-insensitive).
+    fn from_str(s: &str) -> Result<Self, TestbedError> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "plain" => Ok(Self::Plain),
+            "random" => Ok(Self::Random),
+            _ => Err(TestbedError::Unknown {
+                what: "road appearance",
+                name: s.to_string(),
+                known: "plain, random".into(),
+            }),
+        }
+    }
 }
 
 /// Settings of [`generate`] (module docs).
@@ -825,7 +845,7 @@ pub fn generate(seed: u64, cfg: &RoadGenConfig) -> Result<GeneratedRoad, Testbed
         ..RoadSpec::default()
     };
     let mut arng = StdRng::seed_from_u64(mix(seed, STREAM_APPEARANCE));
-    apply_appearance(cfg.appearance, &mut arng, &mut spec);
+    apply_appearance(cfg.appearance, &mut arng, &mut spec, length);
     let file = ScenarioFile::Road(spec);
     let scenario = file.build(scale)?;
     Ok(GeneratedRoad {
@@ -916,11 +936,25 @@ fn draw_speed(
     }
 }
 
-/// Draws the painting of a road into the file's painting keys (the hook
-/// for richer appearances, see [`Appearance`]). `Plain` changes nothing.
-pub fn apply_appearance(appearance: Appearance, _rng: &mut StdRng, _spec: &mut RoadSpec) {
+/// Draws the painting of a road of `length` m (centre line) into the
+/// file's painting keys (see [`Appearance`]). `Plain` changes nothing.
+pub fn apply_appearance(
+    appearance: Appearance,
+    rng: &mut StdRng,
+    spec: &mut RoadSpec,
+    length: f64,
+) {
     match appearance {
         Appearance::Plain => {}
+        Appearance::Random => {
+            let scale = spec.scale.unwrap_or_default();
+            let lw = spec.lane_width.unwrap_or_else(|| lane_width(scale));
+            let mw = spec.marking_width.unwrap_or(match scale {
+                Scale::Tenth => lanekit::synth::RoadStyle::f1tenth().marking_width,
+                Scale::Full => crate::scenario::full_size_style().marking_width,
+            });
+            appearance::draw_random(rng, spec, length, lw, mw);
+        }
     }
 }
 

@@ -50,6 +50,7 @@
 //! | `speed` | number (m/s) or `[[s, v], ...]` table | replaces the speed profile |
 //! | `duration_s` | number (s) | replaces the duration (default: recomputed when `speed` or `initial.s` change) |
 //! | `initial` | table `{ s, e_y, e_psi, v }`, each optional | replaces those fields of the initial state (m, m, rad, m/s) |
+//! | `appearance` | table, see below | replaces the road's appearance (default: none) |
 //!
 //! **`kind = "road"`** — an explicit road:
 //!
@@ -65,10 +66,24 @@
 //! | `dashes` | `[on, off]` (m) | dashed edge lines; default solid |
 //! | `color` | `"white"` \| `"yellow"` | edge line paint; default white |
 //! | `center_line` | bool | also paint the centre line (same colour/dashes); default false |
+//! | `left`, `right` | table `{ color, dashed = [on, off], width }` (m) | that line's own style; default: `color` and `dashes` at `marking_width` |
+//! | `center` | the same table | a centre line of its own style (instead of `center_line`) |
+//! | `appearance` | table, see below | worn paint, shadows, stop lines and crossings; default: none |
 //! | `asphalt_gray`, `noise_amplitude` | integers 0–255 | ground grey and noise; default as `RoadStyle::f1tenth` |
 //! | `speed` | number (m/s) or `[[s, v], ...]` | default: the scale's nominal speed |
 //! | `duration_s` | number (s) | default: time to the end + 10 % (closed: one lap) |
 //! | `initial` | table `{ s, e_y, e_psi, v }`, each optional | default s = 2 lane widths (0 on closed tracks), on the centre line, at the profile speed |
+//!
+//! **`appearance`** (`lanekit::synth::RoadAppearance`; every position in road
+//! coordinates: `s` arc length along the centre line from its first point,
+//! m, `d` lateral offset, m, left positive) holds four arrays of tables, each
+//! optional: `[[appearance.wear]]` `{ line = "left" | "right" | "center" |
+//! "all", s = [from, to], amount }` (0 intact .. 1 no paint);
+//! `[[appearance.shadows]]` `{ s = [from, to], offset = [from, to], factor }`
+//! (brightness multiplier in [0, 4]; `offset` default ±2 lane widths);
+//! `[[appearance.stop_lines]]` `{ s, width, span = [from, to], color }`;
+//! `[[appearance.crossings]]` `{ s, kind = "road" | "zebra", width, angle,
+//! extent, line, stripes = [stripe, gap], gap }`. Only the camera sees them.
 //!
 //! Limits: [`Scenario::load`] reads only a regular file (a FIFO or a device
 //! such as `/dev/zero` is an error at once) of at most
@@ -113,7 +128,7 @@
 
 use std::f64::consts::PI;
 
-use lanekit::synth::{LineStyle, MarkingColor, Road, RoadStyle};
+use lanekit::synth::{LineStyle, MarkingColor, Road, RoadAppearance, RoadStyle};
 use serde::{Deserialize, Serialize};
 use vehicle_models::{Path, VehicleParams};
 
@@ -240,6 +255,12 @@ pub struct Scenario {
     /// ([`Scenario::vehicle`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vehicle: Option<VehicleSpec>,
+    /// What the road looks like along its length besides its lines (worn
+    /// paint, shadows, stop lines, crossings; road coordinates, see
+    /// `lanekit::synth::RoadAppearance`). Empty by default; only the camera
+    /// sees it.
+    #[serde(default, skip_serializing_if = "RoadAppearance::is_empty")]
+    pub appearance: RoadAppearance,
 }
 
 /// Per-scale constants of the built-in roads.
@@ -481,7 +502,11 @@ impl Scenario {
                 pts.push(p0);
             }
         }
-        Ok(Road::from_path(&pts, &self.road)?)
+        let road = Road::from_path(&pts, &self.road)?;
+        if self.appearance.is_empty() {
+            return Ok(road);
+        }
+        Ok(road.with_appearance(self.appearance.clone())?)
     }
 
     /// The plant parameters of the scenario's car: [`Scenario::vehicle`]'s
@@ -539,6 +564,9 @@ impl Scenario {
             v.params()
                 .map_err(|e| TestbedError::config(format!("scenario {name}: {e}")))?;
         }
+        self.appearance
+            .validate(&self.road)
+            .map_err(|e| TestbedError::config(format!("scenario {name}: {e}")))?;
         let need = if self.closed { 3 } else { 2 };
         if self.centerline.len() < need {
             return Err(TestbedError::config(format!(
@@ -691,6 +719,7 @@ impl Scenario {
             initial,
             lane_width_profile: None,
             vehicle: None,
+            appearance: RoadAppearance::default(),
         }
     }
 
@@ -1118,6 +1147,7 @@ impl Scenario {
             },
             lane_width_profile: None,
             vehicle: None,
+            appearance: RoadAppearance::default(),
         }
     }
 
@@ -1288,6 +1318,10 @@ pub struct BuiltinSpec {
     /// overridden parameters; `None` = the scale's preset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vehicle: Option<VehicleSpec>,
+    /// Replaces the road's appearance (worn paint, shadows, stop lines,
+    /// crossings; see [`Scenario::appearance`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub appearance: Option<RoadAppearance>,
 }
 
 impl BuiltinSpec {
@@ -1314,6 +1348,9 @@ impl BuiltinSpec {
             sc.duration_s = d;
         }
         sc.vehicle = self.vehicle.clone();
+        if let Some(a) = &self.appearance {
+            sc.appearance = a.clone();
+        }
         sc.validate()?;
         Ok(sc)
     }
@@ -1383,6 +1420,19 @@ pub struct RoadSpec {
     /// Also paint the centre line.
     #[serde(default)]
     pub center_line: bool,
+    /// The left line's own style (`{ color, dashed = [on, off], width }`,
+    /// m); `None`: as `color` and `dashes`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left: Option<LineStyle>,
+    /// The right line's own style; `None`: as `color` and `dashes`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right: Option<LineStyle>,
+    /// A centre line of its own style (instead of `center_line`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub center: Option<LineStyle>,
+    /// Worn paint, shadows, stop lines and crossings along the road.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub appearance: Option<RoadAppearance>,
     /// Asphalt grey level.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub asphalt_gray: Option<u8>,
@@ -1428,6 +1478,10 @@ impl Default for RoadSpec {
             dashes: None,
             color: None,
             center_line: false,
+            left: None,
+            right: None,
+            center: None,
+            appearance: None,
             asphalt_gray: None,
             noise_amplitude: None,
             speed: None,
@@ -1477,13 +1531,25 @@ impl RoadSpec {
         };
         style.edge = line;
         style.center = self.center_line.then_some(line);
+        if self.center_line && self.center.is_some() {
+            return Err(TestbedError::config(format!(
+                "scenario {name}: give center_line or center, not both"
+            )));
+        }
+        style.left = self.left;
+        style.right = self.right;
+        if self.center.is_some() {
+            style.center = self.center;
+        }
         if let Some(g) = self.asphalt_gray {
             style.asphalt_gray = g;
         }
         if let Some(a) = self.noise_amplitude {
             style.noise_amplitude = a;
         }
-        style.validate()?;
+        style
+            .validate()
+            .map_err(|e| TestbedError::config(format!("scenario {name}: {e}")))?;
 
         let Centerline {
             points: centerline,
@@ -1545,6 +1611,7 @@ impl RoadSpec {
             initial,
             lane_width_profile: None,
             vehicle: self.vehicle.clone(),
+            appearance: self.appearance.clone().unwrap_or_default(),
         };
         if let Some(spd) = &self.speed {
             sc.speed = spd.profile_on(&sc.path()?, &sc.vehicle())?;
@@ -1660,6 +1727,8 @@ impl RoadSpec {
 /// A scenario file (TOML or JSON, the schema of the module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "kebab-case")]
+// Parsed once per file: the size difference of the variants does not matter.
+#[allow(clippy::large_enum_variant)]
 pub enum ScenarioFile {
     /// `kind = "builtin"`: a built-in with overrides.
     Builtin(BuiltinSpec),

@@ -203,3 +203,58 @@ fn bad_road_arguments_are_errors() {
         "overflow",
     );
 }
+
+/// `roads --appearance random` writes the painting into the files (the
+/// library's road for that seed and appearance), a camera run reads them,
+/// and an unknown appearance is a usage error naming the known ones.
+#[test]
+fn random_appearance_is_written_and_driven_with_the_camera() {
+    use testbed::roads::{generate, Appearance, RoadGenConfig};
+    use testbed::scenario::Scale;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    let v = json(&[
+        "--json",
+        "roads",
+        "--count",
+        "4",
+        "--seed",
+        "20",
+        "--appearance",
+        "random",
+        "--out",
+        d,
+    ]);
+    let mut painted = 0;
+    for (i, r) in v.as_array().unwrap().iter().enumerate() {
+        let text = std::fs::read_to_string(r["file"].as_str().unwrap()).unwrap();
+        let cfg = RoadGenConfig {
+            appearance: Appearance::Random,
+            ..RoadGenConfig::new(Scale::Tenth)
+        };
+        let want = generate(20 + i as u64, &cfg).unwrap();
+        assert_eq!(text, want.file.to_toml_string().unwrap());
+        painted += usize::from(text.contains("[left]"));
+    }
+    assert_eq!(painted, 4, "every random road has its own line styles");
+    let f = v[0]["file"].as_str().unwrap();
+    let run = json(&[
+        "--json",
+        "run",
+        "--scenario",
+        f,
+        "--controller",
+        "pid",
+        "--duration",
+        "1",
+        "--renderer",
+        "fast",
+    ]);
+    assert!(
+        run["controllers"][0]["perception_time_us_p50"]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
+    fails(&["roads", "--appearance", "shiny"], 2, "plain, random");
+}
