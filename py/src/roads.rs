@@ -14,7 +14,7 @@ use pyo3::types::PyDict;
 use testbed::perception::PerceptionConfig;
 use testbed::report;
 use testbed::roads::bench::{self, BenchConfig};
-use testbed::roads::{self, RoadGenConfig, RoadKind, SpeedKind};
+use testbed::roads::{self, Appearance, RoadGenConfig, RoadKind, SpeedKind};
 use testbed::sim::SimConfig as TbSimConfig;
 
 use crate::errors::{detach, guard, input_err, Fail};
@@ -24,7 +24,12 @@ use crate::sim::{
 };
 
 /// The generator settings of the keyword arguments.
-fn gen_config(scale: &str, kind: Option<&str>, speed: Option<&str>) -> PyResult<RoadGenConfig> {
+fn gen_config(
+    scale: &str,
+    kind: Option<&str>,
+    speed: Option<&str>,
+    appearance: &str,
+) -> PyResult<RoadGenConfig> {
     let scale = parse_scale(scale)?;
     let kind = kind
         .map(|k| RoadKind::parse(k).map_err(input_fail))
@@ -32,9 +37,11 @@ fn gen_config(scale: &str, kind: Option<&str>, speed: Option<&str>) -> PyResult<
     let speed = speed
         .map(|k| SpeedKind::parse(k).map_err(input_fail))
         .transpose()?;
+    let appearance = appearance.parse::<Appearance>().map_err(input_fail)?;
     Ok(RoadGenConfig {
         kind,
         speed,
+        appearance,
         ..RoadGenConfig::new(scale)
     })
 }
@@ -57,19 +64,23 @@ fn bench_sim(config: Option<&Bound<'_, PySimConfig>>) -> PyResult<TbSimConfig> {
 /// 1.5x the car's minimum turning radius to 40 lane widths. ``kind``:
 /// ``"open"``, ``"loop"`` or ``"figure-eight"`` (self-crossing), default
 /// drawn from the seed; ``speed``: ``"constant"``, ``"ramp"`` or
-/// ``"curvature-limited"``, default drawn. Its name is ``gen-SCALE-SEED``;
+/// ``"curvature-limited"``, default drawn; ``appearance``: ``"plain"`` (the
+/// scale's default lines) or ``"random"`` (per-side line styles, worn
+/// paint, shadows, stop lines and crossings, drawn from the seed without
+/// changing its geometry or speed). Its name is ``gen-SCALE-SEED``;
 /// :meth:`Scenario.to_toml` gives the scenario file (what ``testbed roads
 /// --out`` writes).
 #[pyfunction]
-#[pyo3(signature = (seed, scale = "tenth", kind = None, speed = None))]
+#[pyo3(signature = (seed, scale = "tenth", kind = None, speed = None, appearance = "plain"))]
 fn generate_road(
     py: Python<'_>,
     seed: u64,
     scale: &str,
     kind: Option<&str>,
     speed: Option<&str>,
+    appearance: &str,
 ) -> PyResult<PyScenario> {
-    let cfg = gen_config(scale, kind, speed)?;
+    let cfg = gen_config(scale, kind, speed, appearance)?;
     let file = detach(py, move || {
         Ok(roads::generate(seed, &cfg).map_err(input_fail)?.file)
     })?;
@@ -78,7 +89,7 @@ fn generate_road(
 
 /// Runs ONE controller on ONE generated road: the unit of work of
 /// :func:`bench_roads`, for any map (a loop, a process pool, Ray). The road
-/// is :func:`generate_road` ``(seed, scale, kind, speed)``; ``config`` is a
+/// is :func:`generate_road` ``(seed, scale, kind, speed, appearance)``; ``config`` is a
 /// :class:`SimConfig` (default: ``SimConfig(perception="truth")``) whose
 /// ``seed`` is replaced by the road's. The GIL is released while it runs.
 ///
@@ -89,7 +100,8 @@ fn generate_road(
 /// (m), ``rms_yaw_accel_radps2`` (rad/s^2), ``max_abs_lateral_m`` (m) and
 /// ``abort_reason`` (str or None); a number with no value is None.
 #[pyfunction]
-#[pyo3(signature = (seed, controller, scale = "tenth", config = None, kind = None, speed = None))]
+#[pyo3(signature = (seed, controller, scale = "tenth", config = None, kind = None, speed = None, appearance = "plain"))]
+#[allow(clippy::too_many_arguments)]
 fn bench_road<'py>(
     py: Python<'py>,
     seed: u64,
@@ -98,8 +110,9 @@ fn bench_road<'py>(
     config: Option<&Bound<'py, PySimConfig>>,
     kind: Option<&str>,
     speed: Option<&str>,
+    appearance: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let gen = gen_config(scale, kind, speed)?;
+    let gen = gen_config(scale, kind, speed, appearance)?;
     let kind = parse_controller(controller)?;
     let sim = bench_sim(config)?;
     let text = detach(py, move || {
@@ -143,7 +156,7 @@ fn bench_roads_summary<'py>(
 /// with the same arguments, and to mapping :func:`bench_road` over the same
 /// (seed, controller) pairs). ``config``: as :func:`bench_road`.
 #[pyfunction]
-#[pyo3(signature = (count, seed = 0, scale = "tenth", controllers = None, config = None, kind = None, speed = None))]
+#[pyo3(signature = (count, seed = 0, scale = "tenth", controllers = None, config = None, kind = None, speed = None, appearance = "plain"))]
 #[allow(clippy::too_many_arguments)]
 fn bench_roads<'py>(
     py: Python<'py>,
@@ -154,8 +167,9 @@ fn bench_roads<'py>(
     config: Option<&Bound<'py, PySimConfig>>,
     kind: Option<&str>,
     speed: Option<&str>,
+    appearance: &str,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let gen = gen_config(scale, kind, speed)?;
+    let gen = gen_config(scale, kind, speed, appearance)?;
     let kinds = match controllers {
         Some(c) => controllers_arg(c)?,
         None => testbed::controllers::ControllerKind::ALL.to_vec(),
@@ -179,8 +193,9 @@ fn bench_roads<'py>(
     json_loads(py, &text)
 }
 
-/// Names of the road kinds, speed kinds and features of the generator:
-/// ``{"kinds": [...], "speeds": [...], "features": [...]}``.
+/// Names of the road kinds, speed kinds, features and appearances of the
+/// generator: ``{"kinds": [...], "speeds": [...], "features": [...],
+/// "appearances": [...]}``.
 #[pyfunction]
 fn road_options(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let d = PyDict::new(py);
@@ -199,6 +214,7 @@ fn road_options(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
             .map(|k| k.name())
             .collect::<Vec<_>>(),
     )?;
+    d.set_item("appearances", ["plain", "random"])?;
     Ok(d)
 }
 

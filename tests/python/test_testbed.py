@@ -516,6 +516,29 @@ def test_road_kinds_and_the_figure_eight_crossing() -> None:
     assert 'name = "curve"' in tb.Scenario.builtin("curve").to_toml()
 
 
+def test_random_appearance_paints_the_same_road() -> None:
+    """``appearance="random"`` draws line styles, wear, shadows, stop lines
+    and crossings into the file, from the seed, without moving the road."""
+    assert tb.road_options()["appearances"] == ["plain", "random"]
+    painted = 0
+    for seed in range(4):
+        plain = tb.generate_road(seed)
+        rand = tb.generate_road(seed, appearance="random")
+        assert np.array_equal(plain.centerline, rand.centerline)
+        assert rand.to_toml() == tb.generate_road(seed, appearance="random").to_toml()
+        assert "[left]" in rand.to_toml() and "[left]" not in plain.to_toml()
+        painted += "[[appearance." in rand.to_toml()
+        back = tb.Scenario.from_toml(rand.to_toml())
+        assert back.to_toml() == rand.to_toml()
+    assert painted >= 1
+    with pytest.raises(lanempc.LanempcError, match="plain, random"):
+        tb.generate_road(0, appearance="shiny")
+    # The unit of the bench takes it too (truth does not see paint).
+    a = tb.bench_road(3, "pid", config=truth(duration_s=1.0), appearance="random")
+    b = tb.bench_road(3, "pid", config=truth(duration_s=1.0))
+    assert a["rmse_lateral_m"] == b["rmse_lateral_m"]
+
+
 def test_bench_pieces_compose_to_the_bench_summary() -> None:
     cfg = truth(duration_s=4.0)
     ctrl = ["pid", "lqr"]

@@ -1411,7 +1411,11 @@ def seed_experiment(
 ) -> dict[str, Any]: ...
 
 def generate_road(
-    seed: int, scale: str = "tenth", kind: str | None = None, speed: str | None = None
+    seed: int,
+    scale: str = "tenth",
+    kind: str | None = None,
+    speed: str | None = None,
+    appearance: str = "plain",
 ) -> Scenario: ...
 def bench_road(
     seed: int,
@@ -1420,6 +1424,7 @@ def bench_road(
     config: SimConfig | None = None,
     kind: str | None = None,
     speed: str | None = None,
+    appearance: str = "plain",
 ) -> dict[str, Any]: ...
 def bench_roads_summary(runs: Iterable[dict[str, Any]]) -> dict[str, Any]: ...
 def bench_roads(
@@ -1430,6 +1435,7 @@ def bench_roads(
     config: SimConfig | None = None,
     kind: str | None = None,
     speed: str | None = None,
+    appearance: str = "plain",
 ) -> dict[str, Any]: ...
 def road_options() -> dict[str, list[str]]: ...
 
