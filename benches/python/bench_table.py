@@ -51,8 +51,10 @@ def table(b: dict) -> str:
                 " | | | <= 15 us / <= 150 us |")
     a, o = mpc.get("constrained_median_us"), mpc.get("osqp_constrained_median_us")
     rows.append(f"| MPC steps with active constraints, median | {fmt(a, 'us')} | OSQP {fmt(o, 'us')} | {ratio(a, o)} | >= 3x |")
+    ref = cam.get("reference_frames_per_s_per_core")
+    with_ref = f" ({cam.get('renderer', '?')} renderer; {fmt(ref, 'frames/s')} with the exact one)" if ref else ""
     rows.append(f"| camera loop (render, detect, control, plant) | {fmt(cam.get('frames_per_s_per_core'), 'frames/s')}"
-                " | | | >= 500 frames/s per core |")
+                f"{with_ref} | | | >= 500 frames/s per core |")
     missing = ", ".join(m["key"] for m in meta.get("missing", [])) or "none"
     caption = (f"`{meta.get('command', 'make bench-json')}` on {meta.get('date', '?')}, commit {meta.get('commit', '?')}, "
                f"{meta.get('cpus', '?')} CPUs {meta.get('machine', '')}, 1-min load {meta.get('load_1min_before', '?')}"
