@@ -56,8 +56,9 @@ pub enum Input {
 }
 
 /// The example files mutated by [`Input::Mutated`].
-pub const CORPUS: [&str; 4] = [
+pub const CORPUS: [&str; 5] = [
     include_str!("../../testbed/scenarios/chicane.toml"),
+    include_str!("../../testbed/scenarios/painted-street.toml"),
     include_str!("../../testbed/scenarios/oval.toml"),
     include_str!("../../testbed/scenarios/lane-change-offset.toml"),
     r#"{"kind": "road", "name": "j", "waypoints": [[0, 0], [5, 0.5], [10, 0]], "lane_width": 0.8,
