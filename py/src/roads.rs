@@ -37,7 +37,7 @@ fn gen_config(
     let speed = speed
         .map(|k| SpeedKind::parse(k).map_err(input_fail))
         .transpose()?;
-    let appearance = appearance.parse::<Appearance>().map_err(input_fail)?;
+    let appearance = Appearance::parse(appearance).map_err(input_fail)?;
     Ok(RoadGenConfig {
         kind,
         speed,
@@ -214,7 +214,10 @@ fn road_options(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
             .map(|k| k.name())
             .collect::<Vec<_>>(),
     )?;
-    d.set_item("appearances", ["plain", "random"])?;
+    d.set_item(
+        "appearances",
+        Appearance::ALL.iter().map(|a| a.name()).collect::<Vec<_>>(),
+    )?;
     Ok(d)
 }
 

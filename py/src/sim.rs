@@ -513,9 +513,9 @@ pub struct PySimConfig {
 }
 
 impl PySimConfig {
-    /// The camera perception of these fields.
-    fn camera_config(&self) -> CameraConfig {
-        CameraConfig {
+    /// The camera perception of these fields (an unknown renderer name is an error).
+    fn camera_config(&self) -> Result<CameraConfig, Fail> {
+        Ok(CameraConfig {
             rate_hz: self.camera_rate_hz,
             latency_s: self.latency_s,
             drop_probability: self.drop_probability,
@@ -523,12 +523,12 @@ impl PySimConfig {
             reference_range_m: self.reference_range_m,
             reference_points: self.reference_points,
             odometry_noise: self.odometry_noise,
-            renderer: testbed::perception::Renderer::parse(&self.renderer).unwrap_or_default(),
+            renderer: testbed::perception::Renderer::parse(&self.renderer).map_err(input_fail)?,
             camera: self.camera,
             mount: self.mount,
             pipeline: self.pipeline.clone(),
             ..CameraConfig::default()
-        }
+        })
     }
 
     /// The Rust config; `LanempcError` text for an unknown name or a value out of range.
@@ -539,7 +539,7 @@ impl PySimConfig {
                 noise_e_psi_std_rad: self.noise_e_psi_std_rad,
                 latency_s: self.latency_s,
             }),
-            "camera" => PerceptionConfig::Camera(self.camera_config()),
+            "camera" => PerceptionConfig::Camera(self.camera_config()?),
             _ => {
                 return Err(Fail::Input(format!(
                     "unknown perception {:?} (known: truth, camera)",
@@ -547,7 +547,6 @@ impl PySimConfig {
                 )))
             }
         };
-        testbed::perception::Renderer::parse(&self.renderer).map_err(input_fail)?;
         let speed_source = match self.speed_source.trim().to_ascii_lowercase().as_str() {
             "scenario" => SpeedSource::Scenario,
             "controller" => SpeedSource::Controller,
@@ -601,7 +600,7 @@ impl PySimConfig {
             let cam = TbSimConfig {
                 perception: PerceptionConfig::Camera(CameraConfig {
                     latency_s: 0.0,
-                    ..self.camera_config()
+                    ..self.camera_config()?
                 }),
                 ..cfg.clone()
             };

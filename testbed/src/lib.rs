@@ -17,6 +17,48 @@
 //! - [`speed_plan`]: curvature- and friction-limited speed profiles;
 //! - [`vehicle_spec`]: the car of a scenario file (a preset, or a preset with overrides).
 
+/// `ALL`, `name`, `parse` (case-insensitive, `_` as `-`, an error naming
+/// the known names), `Display` and `FromStr` for a fieldless enum whose
+/// variants have command-line names.
+macro_rules! named_enum {
+    ($t:ty, $what:literal, $($v:ident => $n:literal),+ $(,)?) => {
+        impl $t {
+            /// Every value, in documentation order.
+            pub const ALL: &'static [$t] = &[$(<$t>::$v),+];
+
+            /// The name used on the command line, in files and reports.
+            pub fn name(self) -> &'static str {
+                match self { $(<$t>::$v => $n),+ }
+            }
+
+            /// Parses a name (case-insensitive, `_` as `-`).
+            pub fn parse(s: &str) -> Result<Self, $crate::TestbedError> {
+                let k = s.trim().to_ascii_lowercase().replace('_', "-");
+                Self::ALL.iter().copied().find(|v| v.name() == k).ok_or_else(|| {
+                    $crate::TestbedError::Unknown {
+                        what: $what,
+                        name: s.to_string(),
+                        known: Self::ALL.iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
+                    }
+                })
+            }
+        }
+
+        impl std::fmt::Display for $t {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+
+        impl std::str::FromStr for $t {
+            type Err = $crate::TestbedError;
+            fn from_str(s: &str) -> Result<Self, Self::Err> {
+                Self::parse(s)
+            }
+        }
+    };
+}
+
 pub mod controllers;
 mod error;
 pub mod experiment;

@@ -193,9 +193,11 @@ struct BenchRoadsArgs {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
 
-    /// Renderer of the camera's frames (camera perception only).
-    #[arg(long, value_enum, default_value_t = RendererArg::Reference)]
-    renderer: RendererArg,
+    /// Renderer of the camera's frames (camera perception only): reference
+    /// (the exact renderer, every published figure) or fast (the
+    /// world-raster renderer, about ten times faster).
+    #[arg(long, default_value = "reference", value_name = "R")]
+    renderer: Renderer,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -337,18 +339,11 @@ struct SimArgs {
     #[arg(long, value_name = "S", default_value_t = testbed::faults::SafeStopConfig::default().predicted_timeout_s)]
     safe_stop_predicted_timeout: f64,
 
-    /// Renderer of the camera's frames (camera perception only).
-    #[arg(long, value_enum, default_value_t = RendererArg::Reference)]
-    renderer: RendererArg,
-}
-
-/// Which renderer draws the synthetic camera's frames.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum RendererArg {
-    /// The exact analytic renderer (the default; every published figure).
-    Reference,
-    /// The world-raster renderer, about ten times faster.
-    Fast,
+    /// Renderer of the camera's frames (camera perception only): reference
+    /// (the exact renderer, every published figure) or fast (the
+    /// world-raster renderer, about ten times faster).
+    #[arg(long, default_value = "reference", value_name = "R")]
+    renderer: Renderer,
 }
 
 #[derive(Debug, Clone, Args)]
@@ -513,12 +508,9 @@ fn perception(p: PerceptionArg, noise: Option<f64>) -> PerceptionConfig {
 }
 
 /// `p` with the camera's renderer set to `r` (truth unchanged).
-fn with_renderer(mut p: PerceptionConfig, r: RendererArg) -> PerceptionConfig {
+fn with_renderer(mut p: PerceptionConfig, r: Renderer) -> PerceptionConfig {
     if let PerceptionConfig::Camera(c) = &mut p {
-        c.renderer = match r {
-            RendererArg::Reference => Renderer::Reference,
-            RendererArg::Fast => Renderer::Fast,
-        };
+        c.renderer = r;
     }
     p
 }

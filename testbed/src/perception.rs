@@ -64,28 +64,7 @@ pub enum Renderer {
     Fast,
 }
 
-impl Renderer {
-    /// Parses `reference` or `fast` (case-insensitive).
-    pub fn parse(s: &str) -> Result<Self, TestbedError> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "reference" => Ok(Self::Reference),
-            "fast" => Ok(Self::Fast),
-            _ => Err(TestbedError::Unknown {
-                what: "renderer",
-                name: s.to_string(),
-                known: "reference, fast".into(),
-            }),
-        }
-    }
-
-    /// The name [`Renderer::parse`] reads.
-    pub fn name(self) -> &'static str {
-        match self {
-            Self::Reference => "reference",
-            Self::Fast => "fast",
-        }
-    }
-}
+named_enum!(Renderer, "renderer", Reference => "reference", Fast => "fast");
 
 /// Camera-in-the-loop perception.
 #[derive(Debug, Clone, PartialEq)]

@@ -126,45 +126,6 @@ pub enum Feature {
     Hairpin,
 }
 
-macro_rules! named_enum {
-    ($t:ty, $what:literal, $($v:ident => $n:literal),+ $(,)?) => {
-        impl $t {
-            /// Every value, in documentation order.
-            pub const ALL: &'static [$t] = &[$(<$t>::$v),+];
-
-            /// The name used on the command line, in files and reports.
-            pub fn name(self) -> &'static str {
-                match self { $(<$t>::$v => $n),+ }
-            }
-
-            /// Parses a name (case-insensitive, `_` as `-`).
-            pub fn parse(s: &str) -> Result<Self, TestbedError> {
-                let k = s.trim().to_ascii_lowercase().replace('_', "-");
-                Self::ALL.iter().copied().find(|v| v.name() == k).ok_or_else(|| {
-                    TestbedError::Unknown {
-                        what: $what,
-                        name: s.to_string(),
-                        known: Self::ALL.iter().map(|v| v.name()).collect::<Vec<_>>().join(", "),
-                    }
-                })
-            }
-        }
-
-        impl std::fmt::Display for $t {
-            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                f.write_str(self.name())
-            }
-        }
-
-        impl std::str::FromStr for $t {
-            type Err = TestbedError;
-            fn from_str(s: &str) -> Result<Self, Self::Err> {
-                Self::parse(s)
-            }
-        }
-    };
-}
-
 named_enum!(RoadKind, "road kind", Open => "open", Loop => "loop", FigureEight => "figure-eight");
 named_enum!(SpeedKind, "speed kind", Constant => "constant", Ramp => "ramp", CurvatureLimited => "curvature-limited");
 named_enum!(Feature, "road feature", Straight => "straight", Bend => "bend", SBend => "s-bend", Chicane => "chicane", Hairpin => "hairpin");
@@ -188,21 +149,7 @@ pub enum Appearance {
     Random,
 }
 
-impl std::str::FromStr for Appearance {
-    type Err = TestbedError;
-    /// `plain` or `random` (case-insensitive).
-    fn from_str(s: &str) -> Result<Self, TestbedError> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "plain" => Ok(Self::Plain),
-            "random" => Ok(Self::Random),
-            _ => Err(TestbedError::Unknown {
-                what: "road appearance",
-                name: s.to_string(),
-                known: "plain, random".into(),
-            }),
-        }
-    }
-}
+named_enum!(Appearance, "road appearance", Plain => "plain", Random => "random");
 
 /// Settings of [`generate`] (module docs).
 #[derive(Debug, Clone, PartialEq)]

@@ -502,11 +502,7 @@ impl Scenario {
                 pts.push(p0);
             }
         }
-        let road = Road::from_path(&pts, &self.road)?;
-        if self.appearance.is_empty() {
-            return Ok(road);
-        }
-        Ok(road.with_appearance(self.appearance.clone())?)
+        Ok(Road::from_path(&pts, &self.road)?.with_appearance(self.appearance.clone())?)
     }
 
     /// The plant parameters of the scenario's car: [`Scenario::vehicle`]'s
@@ -1529,18 +1525,15 @@ impl RoadSpec {
             dashed: self.dashes.map(|d| (d[0], d[1])),
             width: None,
         };
-        style.edge = line;
-        style.center = self.center_line.then_some(line);
         if self.center_line && self.center.is_some() {
             return Err(TestbedError::config(format!(
                 "scenario {name}: give center_line or center, not both"
             )));
         }
+        style.edge = line;
         style.left = self.left;
         style.right = self.right;
-        if self.center.is_some() {
-            style.center = self.center;
-        }
+        style.center = self.center.or(self.center_line.then_some(line));
         if let Some(g) = self.asphalt_gray {
             style.asphalt_gray = g;
         }
