@@ -949,17 +949,21 @@ impl Path {
         let n = self.n_intervals() as i64;
         let mut best: Option<Cand> = None;
         let full_closed = self.closed && b - a + 1 >= n;
-        for k in a..=b {
-            let d = self.knot_d2(k, x, y);
-            let prev = if k > a || full_closed {
-                self.knot_d2(k - 1, x, y)
+        // Each knot's distance is computed once and slid along (prev, d, next).
+        let outside = |k: i64| {
+            if full_closed {
+                self.knot_d2(k, x, y)
             } else {
                 f64::INFINITY
-            };
-            let next = if k < b || full_closed {
+            }
+        };
+        let mut prev = outside(a - 1);
+        let mut d = self.knot_d2(a, x, y);
+        for k in a..=b {
+            let next = if k < b {
                 self.knot_d2(k + 1, x, y)
             } else {
-                f64::INFINITY
+                outside(k + 1)
             };
             if d <= prev && d <= next {
                 let c = self.refine(k, x, y);
@@ -967,6 +971,7 @@ impl Path {
                     best = Some(c);
                 }
             }
+            (prev, d) = (d, next);
         }
         best
     }
