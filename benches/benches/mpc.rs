@@ -10,6 +10,9 @@
 //! over that sequence (one iteration = one step, cycling through the
 //! recording), so the figure is an average over realistic problems rather
 //! than one lucky QP. The horizon always spans 3 m (ds = 3 m / N).
+//! `exact-speed/*` replays the sine road at N = 30 with
+//! `speed_resolution = 0`, which turns off the reuse of stages, Hessian and
+//! factor that the default speed grid allows.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::hint::black_box;
@@ -138,6 +141,32 @@ fn bench_mpc_step(c: &mut Criterion) {
                 let s = &states[i % states.len()];
                 i += 1;
                 black_box(mpc.step(black_box(s), &straight, DT).unwrap())
+            })
+        });
+    }
+    // The same sine-road replay at the exact speed (`speed_resolution = 0`):
+    // every stage's matrix exponential, the Hessian and its factor are
+    // rebuilt each step. Side by side with `condensed/inactive` and
+    // `condensed/active` (the default speed grid, which reuses them).
+    for active in [false, true] {
+        let n = 30;
+        let cfg = MpcConfig {
+            speed_resolution: 0.0,
+            ..config(n, false, active)
+        };
+        let states = record(&cfg, &path, active);
+        let mut mpc = LateralMpc::new(cfg).unwrap();
+        let name = if active {
+            "exact-speed/active"
+        } else {
+            "exact-speed/inactive"
+        };
+        let mut i = 0usize;
+        group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
+            b.iter(|| {
+                let s = &states[i % states.len()];
+                i += 1;
+                black_box(mpc.step(black_box(s), &path, DT).unwrap())
             })
         });
     }

@@ -131,6 +131,8 @@ fn config() -> impl Strategy<Value = MpcConfig> {
             float_in(0.05, 1.0),
             observer,
             speed_prediction,
+            // Mostly in range, sometimes out of it (a config error).
+            float_in(-0.01, 0.06),
         ),
     )
         .prop_map(|(a, b, c, d)| {
@@ -174,6 +176,7 @@ fn config() -> impl Strategy<Value = MpcConfig> {
                 v_min_model: d.2,
                 observer: d.3,
                 speed_prediction: d.4,
+                speed_resolution: d.5,
                 ..MpcConfig::default()
             }
         })

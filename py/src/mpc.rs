@@ -245,7 +245,8 @@ pub(crate) fn run_step<C: Controller + Send + ?Sized>(
 ///   `fast_path` (exact unconstrained solution first).
 /// - speed: cruise `v_ref` (m/s), `v_min_model` (m/s), and the speed tracker
 ///   `speed_kp`, `speed_ki`, `speed_accel_max`, `speed_decel_max`,
-///   `speed_jerk_max`, `speed_lat_accel_max`, `speed_v_max`, `speed_v_min`.
+///   `speed_jerk_max`, `speed_lat_accel_max`, `speed_v_max`, `speed_v_min`;
+///   `speed_resolution` (relative grid of model speeds, 0 = exact).
 #[pyclass(
     module = "lanempc._lanempc",
     name = "MpcConfig",
@@ -329,6 +330,10 @@ pub struct PyMpcConfig {
     pub speed_v_max: f64,
     /// Smallest target speed, m/s.
     pub speed_v_min: f64,
+    /// Relative spacing of the speed grid the prediction model is evaluated
+    /// on (0 <= r <= 0.05; 0 = the exact speed): stages, Hessian and factor
+    /// are reused while the speed stays in one grid cell.
+    pub speed_resolution: f64,
 }
 
 impl PyMpcConfig {
@@ -424,6 +429,7 @@ impl PyMpcConfig {
             v_ref: self.v_ref,
             speed_prediction: mpc_core::mpc::SpeedPrediction::Tracker,
             v_min_model: self.v_min_model,
+            speed_resolution: self.speed_resolution,
         };
         cfg.validate()?;
         Ok(cfg)
@@ -441,7 +447,8 @@ impl PyMpcConfig {
         slack_weight_l1=10.0, slack_weight_l2=200.0, delay_steps=0, delay_s=0.0,
         time_budget_s=0.01, max_iter=50, fast_path=true, v_ref=3.0, v_min_model=0.5,
         speed_kp=2.0, speed_ki=0.5, speed_accel_max=3.0, speed_decel_max=5.0,
-        speed_jerk_max=30.0, speed_lat_accel_max=4.0, speed_v_max=8.0, speed_v_min=0.0))]
+        speed_jerk_max=30.0, speed_lat_accel_max=4.0, speed_v_max=8.0, speed_v_min=0.0,
+        speed_resolution=0.005))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         model: String,
@@ -481,6 +488,7 @@ impl PyMpcConfig {
         speed_lat_accel_max: f64,
         speed_v_max: f64,
         speed_v_min: f64,
+        speed_resolution: f64,
     ) -> Self {
         Self {
             model,
@@ -520,6 +528,7 @@ impl PyMpcConfig {
             speed_lat_accel_max,
             speed_v_max,
             speed_v_min,
+            speed_resolution,
         }
     }
 
@@ -541,7 +550,7 @@ impl PyMpcConfig {
              slack_weight_l2={:?}, delay_steps={:?}, delay_s={:?}, time_budget_s={:?}, max_iter={:?}, \
              fast_path={:?}, v_ref={:?}, v_min_model={:?}, speed_kp={:?}, speed_ki={:?}, \
              speed_accel_max={:?}, speed_decel_max={:?}, speed_jerk_max={:?}, speed_lat_accel_max={:?}, \
-             speed_v_max={:?}, speed_v_min={:?})",
+             speed_v_max={:?}, speed_v_min={:?}, speed_resolution={:?})",
             self.model,
             self.steer_time_constant,
             self.discretization,
@@ -578,7 +587,8 @@ impl PyMpcConfig {
             self.speed_jerk_max,
             self.speed_lat_accel_max,
             self.speed_v_max,
-            self.speed_v_min
+            self.speed_v_min,
+            self.speed_resolution
         )
         .replace("\"", "'")
     }
@@ -623,6 +633,7 @@ fn default_mpc_config() -> PyMpcConfig {
         4.0,
         8.0,
         0.0,
+        0.005,
     )
 }
 

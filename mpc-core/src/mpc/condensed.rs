@@ -27,6 +27,11 @@ pub(crate) struct Condensed<const NX: usize> {
     lam: Vec<SVector<f64, NX>>,
     h: DMatrix<f64>,
     g: Vec<f64>,
+    /// Bits of everything the sensitivities, the Hessian and the lane rows
+    /// of `A` depend on (stage `A_k`, `B_k`, weights, terminal cost), as of
+    /// the last build that computed them.
+    h_key: Vec<u64>,
+    h_valid: bool,
     pub(crate) qp: DenseQp,
 }
 
@@ -102,6 +107,8 @@ impl<const NX: usize> Condensed<NX> {
             lam: vec![SVector::zeros(); n],
             h: DMatrix::zeros(n, n),
             g: vec![0.0; n],
+            h_key: vec![0; n * (NX * NX + NX) + 2 * NX * NX + 2 * NX + 4],
+            h_valid: false,
             qp,
         };
         this.fill_constant_a();
@@ -130,7 +137,34 @@ impl<const NX: usize> Condensed<NX> {
         }
     }
 
-    /// Build the QP numbers for `d` into the dense QP (no allocation).
+    /// Record the bits of what the Hessian depends on; `true` when they
+    /// differ from the last build's (or there was none).
+    fn hessian_inputs_changed(&mut self, d: &ProblemData<'_, NX>) -> bool {
+        let lane_l2 = d.lane.map_or(0.0, |l| l.l2);
+        let stage_vals = d
+            .stages
+            .iter()
+            .flat_map(|st| st.a.iter().chain(st.b.iter()).copied());
+        let vals = stage_vals
+            .chain(d.q_diag.iter().copied())
+            .chain(d.p_f.iter().copied())
+            .chain(d.p_xu.iter().copied())
+            .chain([d.p_uu, d.r_ff, d.r_dd, lane_l2]);
+        let mut changed = !self.h_valid;
+        for (slot, v) in self.h_key.iter_mut().zip(vals) {
+            let bits = v.to_bits();
+            changed |= *slot != bits;
+            *slot = bits;
+        }
+        self.h_valid = true;
+        changed
+    }
+
+    /// Build the QP numbers for `d` into the dense QP (no allocation). The
+    /// sensitivities, the Hessian and the lane rows of `A` are rebuilt only
+    /// when what they depend on changed bit for bit (then `P` stays the
+    /// same and the QP solver reuses its factor too); the free response,
+    /// the gradient and the bounds are rebuilt every step.
     pub(crate) fn build(&mut self, d: &ProblemData<'_, NX>) {
         let n = self.n;
         let st = d.stages;
@@ -140,6 +174,17 @@ impl<const NX: usize> Condensed<NX> {
             x = st[k].a * x + st[k].w;
             self.xfree[k] = x;
         }
+        if self.hessian_inputs_changed(d) {
+            self.build_hessian(d);
+        }
+        self.build_gradient(d);
+        self.build_bounds(d);
+    }
+
+    /// Sensitivities `Γ`, the full-input Hessian and the blocked `P`.
+    fn build_hessian(&mut self, d: &ProblemData<'_, NX>) {
+        let n = self.n;
+        let st = d.stages;
         // Sensitivities Γ.
         for j in 0..n {
             self.gamma[j * n + j] = st[j].b;
@@ -169,7 +214,63 @@ impl<const NX: usize> Condensed<NX> {
                 self.h[(j, i)] = v;
             }
         }
-        // Linear term.
+        // Input costs.
+        for i in 0..n {
+            self.h[(i, i)] += d.r_ff + if i + 1 < n { 2.0 } else { 1.0 } * d.r_dd;
+            if i + 1 < n {
+                self.h[(i, i + 1)] -= d.r_dd;
+                self.h[(i + 1, i)] -= d.r_dd;
+            }
+        }
+        // Terminal cross terms 2 e_Nᵀ p_xu (δ_{N−1} − δ̄) + p_uu (δ_{N−1} − δ̄)².
+        let last = n - 1;
+        for j in 0..n {
+            let c = self.gamma[last * n + j].dot(&d.p_xu);
+            let add = if j == last { 2.0 * c } else { c };
+            self.h[(j, last)] += add;
+            if j != last {
+                self.h[(last, j)] += add;
+            }
+        }
+        self.h[(last, last)] += d.p_uu;
+        // Blocked Hessian.
+        let nb = self.nb;
+        let p = self.qp.p_mut();
+        p.fill(0.0);
+        for j in 0..n {
+            let bj = self.block_of[j];
+            for i in 0..n {
+                p[(self.block_of[i], bj)] += self.h[(i, j)];
+            }
+        }
+        if let Some(l) = d.lane {
+            for k in 0..n {
+                p[(nb + k, nb + k)] = l.l2;
+            }
+        }
+        // Lane rows of A: e_y,k+1 = free response + Σ_j Γ_kj[e_y] δ_j.
+        if self.lanes {
+            let a = self.qp.a_mut();
+            for k in 0..n {
+                let (r_up, r_lo) = (2 * nb + k, 2 * nb + n + k);
+                for b in 0..nb {
+                    a[(r_up, b)] = 0.0;
+                    a[(r_lo, b)] = 0.0;
+                }
+                for j in 0..=k {
+                    let gy = self.gamma[k * n + j][d.ey];
+                    let b = self.block_of[j];
+                    a[(r_up, b)] += gy;
+                    a[(r_lo, b)] += gy;
+                }
+            }
+        }
+    }
+
+    /// Linear term (needs the free response and `Γ`).
+    fn build_gradient(&mut self, d: &ProblemData<'_, NX>) {
+        let n = self.n;
+        let st = d.stages;
         let mut mu = SVector::<f64, NX>::zeros();
         for k in (0..n).rev() {
             let next = if k + 1 < n {
@@ -180,60 +281,31 @@ impl<const NX: usize> Condensed<NX> {
             mu = d.weight(k) * (self.xfree[k] - d.x_ref(k)) + next;
             self.g[k] = st[k].b.dot(&mu);
         }
-        // Input costs.
         for i in 0..n {
-            self.h[(i, i)] += d.r_ff + if i + 1 < n { 2.0 } else { 1.0 } * d.r_dd;
-            if i + 1 < n {
-                self.h[(i, i + 1)] -= d.r_dd;
-                self.h[(i + 1, i)] -= d.r_dd;
-            }
             self.g[i] -= d.r_ff * st[i].delta_ref;
         }
         self.g[0] -= d.r_dd * d.u_prev;
-        // Terminal cross terms 2 e_Nᵀ p_xu (δ_{N−1} − δ̄) + p_uu (δ_{N−1} − δ̄)².
         let (last, u_bar) = (n - 1, st[n - 1].delta_ref);
         for j in 0..n {
-            let c = self.gamma[last * n + j].dot(&d.p_xu);
-            let add = if j == last { 2.0 * c } else { c };
-            self.h[(j, last)] += add;
-            if j != last {
-                self.h[(last, j)] += add;
-            }
-            self.g[j] -= u_bar * c;
+            self.g[j] -= u_bar * self.gamma[last * n + j].dot(&d.p_xu);
         }
-        self.h[(last, last)] += d.p_uu;
         self.g[last] += (self.xfree[last] - d.x_ref(last)).dot(&d.p_xu) - d.p_uu * u_bar;
-
-        // Blocked Hessian / gradient.
         let nb = self.nb;
-        {
-            let p = self.qp.p_mut();
-            p.fill(0.0);
-            for j in 0..n {
-                let bj = self.block_of[j];
-                for i in 0..n {
-                    p[(self.block_of[i], bj)] += self.h[(i, j)];
-                }
-            }
-            if let Some(l) = d.lane {
-                for k in 0..n {
-                    p[(nb + k, nb + k)] = l.l2;
-                }
+        let q = self.qp.q_mut();
+        q.fill(0.0);
+        for i in 0..n {
+            q[self.block_of[i]] += self.g[i];
+        }
+        if let Some(l) = d.lane {
+            for k in 0..n {
+                q[nb + k] = 0.5 * l.l1;
             }
         }
-        {
-            let q = self.qp.q_mut();
-            q.fill(0.0);
-            for i in 0..n {
-                q[self.block_of[i]] += self.g[i];
-            }
-            if let Some(l) = d.lane {
-                for k in 0..n {
-                    q[nb + k] = 0.5 * l.l1;
-                }
-            }
-        }
-        // Bounds.
+    }
+
+    /// Box, rate and lane bounds.
+    fn build_bounds(&mut self, d: &ProblemData<'_, NX>) {
+        let (n, nb) = (self.n, self.nb);
         for b in 0..nb {
             let kb = self.block_start[b];
             let rb = d.rate_bound(kb);
@@ -249,23 +321,8 @@ impl<const NX: usize> Condensed<NX> {
         }
         if let (true, Some(l)) = (self.lanes, d.lane) {
             for k in 0..n {
-                let r_up = 2 * nb + k;
-                let r_lo = 2 * nb + n + k;
-                let r_s = 2 * nb + 2 * n + k;
+                let (r_up, r_lo, r_s) = (2 * nb + k, 2 * nb + n + k, 2 * nb + 2 * n + k);
                 let ef = self.xfree[k][d.ey];
-                {
-                    let a = self.qp.a_mut();
-                    for b in 0..nb {
-                        a[(r_up, b)] = 0.0;
-                        a[(r_lo, b)] = 0.0;
-                    }
-                    for j in 0..=k {
-                        let gy = self.gamma[k * n + j][d.ey];
-                        let b = self.block_of[j];
-                        a[(r_up, b)] += gy;
-                        a[(r_lo, b)] += gy;
-                    }
-                }
                 self.qp.u_mut()[r_up] = l.margin - ef;
                 self.qp.l_mut()[r_lo] = -l.margin - ef;
                 self.qp.l_mut()[r_s] = 0.0;
@@ -276,5 +333,96 @@ impl<const NX: usize> Condensed<NX> {
     /// QP variable index holding the input of stage `k`.
     pub(crate) fn block_index(&self, k: usize) -> usize {
         self.block_of[k]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use crate::mpc::model::{KinematicErrorModel, Stage};
+    use crate::mpc::problem::LaneData;
+    use nalgebra::SMatrix;
+
+    fn stages(n: usize, v: f64, kappa0: f64) -> Vec<Stage<3>> {
+        let m = KinematicErrorModel {
+            wheelbase: 0.33,
+            l_r: 0.17,
+            tau: 0.1,
+        };
+        (0..n)
+            .map(|k| m.stage(v, kappa0 + 0.01 * k as f64, 0.05).unwrap())
+            .collect()
+    }
+
+    fn data<'a>(st: &'a [Stage<3>], x0: [f64; 3], u_prev: f64) -> ProblemData<'a, 3> {
+        ProblemData {
+            stages: st,
+            x0: SVector::from(x0),
+            q_diag: SVector::from([1.0, 0.5, 0.0]),
+            p_f: SMatrix::from_diagonal(&SVector::from([3.0, 1.0, 0.1])),
+            p_xu: SVector::from([0.01, 0.02, 0.0]),
+            p_uu: 0.05,
+            r_ff: 0.1,
+            r_dd: 1.0,
+            u_prev,
+            steer_max: 0.4,
+            rate_first: 0.1,
+            rate: 2.0,
+            ey: 0,
+            lane: Some(LaneData {
+                margin: 0.1,
+                l1: 10.0,
+                l2: 200.0,
+            }),
+        }
+    }
+
+    fn numbers(c: &Condensed<3>) -> Vec<u64> {
+        let qp = &c.qp;
+        [qp.p(), qp.a()]
+            .into_iter()
+            .flat_map(|m| m.iter().copied().collect::<Vec<_>>())
+            .chain(qp.q().iter().copied())
+            .chain(qp.l().iter().copied())
+            .chain(qp.u().iter().copied())
+            .map(f64::to_bits)
+            .collect()
+    }
+
+    /// A build that reuses the cached Hessian gives bit for bit the QP of a
+    /// fresh build, and a change of any stage matrix rebuilds it.
+    #[test]
+    fn a_reused_hessian_gives_the_qp_of_a_fresh_build() {
+        let n = 12;
+        let blocks = [[].as_slice(), [4, 4, 2, 2].as_slice()];
+        for blocks in blocks {
+            let (s1, s2) = (stages(n, 2.0, 0.1), stages(n, 2.1, -0.2));
+            let mut cached = Condensed::<3>::new(n, blocks, true, &QpSettings::default()).unwrap();
+            // Same stages, another state and previous input: Hessian reused.
+            cached.build(&data(&s1, [0.1, -0.05, 0.02], 0.01));
+            let before = numbers(&cached);
+            cached.build(&data(&s1, [-0.2, 0.1, -0.03], -0.02));
+            let mut fresh = Condensed::<3>::new(n, blocks, true, &QpSettings::default()).unwrap();
+            fresh.build(&data(&s1, [-0.2, 0.1, -0.03], -0.02));
+            assert_eq!(numbers(&cached), numbers(&fresh));
+            assert_ne!(
+                numbers(&cached),
+                before,
+                "the state must change q and the bounds"
+            );
+            // One stage matrix changes: the Hessian and the lane rows follow.
+            let mut s3 = s1.clone();
+            s3[n / 2] = s2[n / 2];
+            cached.build(&data(&s3, [-0.2, 0.1, -0.03], -0.02));
+            let mut fresh = Condensed::<3>::new(n, blocks, true, &QpSettings::default()).unwrap();
+            fresh.build(&data(&s3, [-0.2, 0.1, -0.03], -0.02));
+            assert_eq!(numbers(&cached), numbers(&fresh));
+            assert_ne!(cached.qp.p(), &{
+                let mut f = Condensed::<3>::new(n, blocks, true, &QpSettings::default()).unwrap();
+                f.build(&data(&s1, [0.0; 3], 0.0));
+                f.qp.p().clone()
+            });
+        }
     }
 }

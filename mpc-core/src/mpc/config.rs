@@ -285,7 +285,21 @@ pub struct MpcConfig {
     /// Lowest speed at which the prediction model is evaluated, m/s (> 0).
     /// The dynamic model divides by the speed.
     pub v_min_model: f64,
+    /// Relative spacing of the speeds at which the prediction model is
+    /// evaluated (dimensionless, `0 ≤ r ≤` [`MAX_SPEED_RESOLUTION`]). Every
+    /// stage speed is rounded to the nearest `v_ref (1 + r)^k` (integer
+    /// `k`; the grid is anchored at 1 m/s when `v_ref` is 0), so the model
+    /// speed is off by at most a factor `√(1 + r)`, about `r / 2`.
+    /// Then the discretised stages repeat exactly from step to step while
+    /// the speed holds, and the matrix exponentials, the condensed Hessian
+    /// and its factor are reused instead of rebuilt. `0` evaluates the
+    /// model at the exact speed.
+    pub speed_resolution: f64,
 }
+
+/// Upper bound of [`MpcConfig::speed_resolution`] (a 5 % grid: model speed
+/// within 2.5 %).
+pub const MAX_SPEED_RESOLUTION: f64 = 0.05;
 
 impl Default for MpcConfig {
     /// Model by regime (kinematic below, dynamic above the switch speed,
@@ -323,6 +337,7 @@ impl Default for MpcConfig {
             v_ref: 3.0,
             speed_prediction: SpeedPrediction::Tracker,
             v_min_model: 0.5,
+            speed_resolution: 0.005,
         }
     }
 }
@@ -442,6 +457,12 @@ impl MpcConfig {
         self.speed.validate()?;
         nonneg("v_ref", self.v_ref)?;
         pos("v_min_model", self.v_min_model)?;
+        let r = self.speed_resolution;
+        if !(0.0..=MAX_SPEED_RESOLUTION).contains(&r) {
+            return Err(MpcError::InvalidConfig(format!(
+                "speed_resolution must be in [0, {MAX_SPEED_RESOLUTION}], got {r}"
+            )));
+        }
         Ok(())
     }
 }

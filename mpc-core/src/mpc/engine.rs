@@ -77,6 +77,10 @@ pub(crate) struct Engine<const NX: usize, M: ErrorModel<NX>> {
     /// Stage speeds (m/s) and mean curvatures (1/m) of the last step.
     pub(crate) v_stage: Vec<f64>,
     pub(crate) kappa_stage: Vec<f64>,
+    /// Look-ahead of the speed command: per stage `(s at its end, mean
+    /// curvature, heading at its end)`, reused by the stages that cover the
+    /// same stretch of path.
+    ahead: Vec<(f64, f64, f64)>,
     pub(crate) x0_last: SVector<f64, NX>,
 }
 
@@ -131,6 +135,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             obs: Observer::default(),
             v_stage: vec![0.0; n],
             kappa_stage: vec![0.0; n],
+            ahead: vec![(0.0, 0.0, 0.0); n],
             x0_last: SVector::zeros(),
             cfg,
         })
@@ -211,17 +216,26 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
     }
 
     /// Linearised, discretised stage; the last few results are reused when
-    /// (speed, curvature, duration) repeat exactly (straights, arcs of
-    /// constant radius at constant speed), which skips the matrix exponential.
+    /// (speed, curvature, duration) repeat exactly, which skips the matrix
+    /// exponential. For a model affine in the curvature the curvature is
+    /// not part of the key: the entry is the stage at κ = 1/m, scaled.
     fn cached_stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<NX>, MpcError> {
-        let key = [v.to_bits(), kappa.to_bits(), dt.to_bits()];
-        if let Some((_, st)) = self.stage_cache.iter().find(|(k, _)| *k == key) {
-            return Ok(*st);
-        }
-        let st = self.model.stage_model(v, kappa, dt)?;
-        self.stage_cache[self.stage_next] = (key, st);
-        self.stage_next = (self.stage_next + 1) % STAGE_CACHE;
-        Ok(st)
+        let k_key = if M::AFFINE_IN_KAPPA { 1.0 } else { kappa };
+        let key = [v.to_bits(), k_key.to_bits(), dt.to_bits()];
+        let st = match self.stage_cache.iter().find(|(k, _)| *k == key) {
+            Some((_, st)) => *st,
+            None => {
+                let st = self.model.stage_model(v, k_key, dt)?;
+                self.stage_cache[self.stage_next] = (key, st);
+                self.stage_next = (self.stage_next + 1) % STAGE_CACHE;
+                st
+            }
+        };
+        Ok(if M::AFFINE_IN_KAPPA {
+            st.at_curvature(kappa)
+        } else {
+            st
+        })
     }
 
     /// One propagation segment of `dur` s with input `u` from arc length
@@ -242,9 +256,32 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         Ok((self.cached_stage(v, kappa, dur)?, s + ds, h1))
     }
 
-    /// Stage speed model: returns (v used by the model, stage time, stage length).
+    /// `v` (m/s, > 0) rounded to the speed grid `anchor (1 + r)^k` of
+    /// [`MpcConfig::speed_resolution`]; `v` itself when `r = 0`.
+    fn on_speed_grid(&self, v: f64) -> f64 {
+        let r = self.cfg.speed_resolution;
+        if r == 0.0 || v.is_nan() || v <= 0.0 {
+            return v;
+        }
+        let anchor = if self.cfg.v_ref > 0.0 {
+            self.cfg.v_ref
+        } else {
+            1.0
+        };
+        let step = r.ln_1p();
+        let k = ((v / anchor).ln() / step).round();
+        if k == 0.0 {
+            anchor
+        } else {
+            anchor * (k * step).exp()
+        }
+    }
+
+    /// Stage speed model: returns (v used by the model, stage time, stage
+    /// length). The speed is put on the speed grid before the floors.
     fn stage_geometry(&self, v: f64) -> (f64, f64, f64) {
         let n = self.cfg.horizon as f64;
+        let v = self.on_speed_grid(v);
         match self.cfg.discretization {
             Discretization::Time { dt, min_lookahead } => {
                 let v_eff = v.max(self.cfg.v_min_model).max(min_lookahead / (n * dt));
@@ -408,11 +445,12 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         let d_hat = self.obs.d;
         let (_, _, ds0) = self.stage_geometry(vt);
         let mut kmax: f64 = 0.0;
-        let mut hk = h;
+        let (mut sk, mut hk) = (s, h);
         for k in 0..n {
-            let (kap, h1) = Self::mean_kappa(path, s + ds0 * k as f64, ds0, hk);
+            let (kap, h1) = Self::mean_kappa(path, sk, ds0, hk);
             kmax = kmax.max(kap.abs());
-            hk = h1;
+            (sk, hk) = (sk + ds0, h1);
+            self.ahead[k] = (sk, kap, h1);
         }
         let sc = self.speed.step(vt, self.cfg.v_ref, kmax, dt);
         let (a_acc, a_dec, ay_max) = {
@@ -422,7 +460,14 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         let mut v = vt;
         for k in 0..n {
             let (v_eff, dt_k, ds_k) = self.stage_geometry(v);
-            let (kappa, h1) = Self::mean_kappa(path, s, ds_k, h);
+            // Distance stages (or a constant speed) cover the stretches the
+            // look-ahead already measured.
+            let (s_end, k_ahead, h_ahead) = self.ahead[k];
+            let (kappa, h1) = if ds_k == ds0 && s_end == s + ds_k {
+                (k_ahead, h_ahead)
+            } else {
+                Self::mean_kappa(path, s, ds_k, h)
+            };
             let sm = self.cached_stage(v_eff, kappa, dt_k)?;
             self.stages[k] = sm.with_disturbance(&d_hat);
             self.v_stage[k] = v_eff;
@@ -508,12 +553,19 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         self.diag.e_psi = pose.e_psi;
     }
 
-    /// Terminal cost of the last stage (cached by its speed, curvature and duration).
+    /// Terminal cost of the last stage (cached by its speed, curvature and
+    /// duration; it depends on `A` and `B` only, so not on the curvature of
+    /// a model affine in it).
     fn update_terminal(&mut self) {
         let n = self.cfg.horizon;
+        let kappa = if M::AFFINE_IN_KAPPA {
+            1.0
+        } else {
+            self.kappa_stage[n - 1]
+        };
         let key = [
             self.v_stage[n - 1].to_bits(),
-            self.kappa_stage[n - 1].to_bits(),
+            kappa.to_bits(),
             self.stages[n - 1].dt.to_bits(),
         ];
         if let Some((_, t)) = self.terminal_cache.iter().find(|(k, _)| *k == key) {

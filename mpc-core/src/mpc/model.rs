@@ -112,6 +112,19 @@ impl<const NX: usize> StageModel<NX> {
         s.delta_ref += (self.u_ref_d * d)[0];
         s
     }
+
+    /// This stage model, computed at curvature 1/m, scaled to curvature
+    /// `kappa` (1/m): for a model whose matrices do not depend on the
+    /// curvature ([`ErrorModel::AFFINE_IN_KAPPA`]) the affine term, the
+    /// equilibrium state and the equilibrium steering are linear in it, and
+    /// nothing else depends on it.
+    pub fn at_curvature(&self, kappa: f64) -> Self {
+        let mut m = *self;
+        m.stage.w *= kappa;
+        m.stage.x_ref *= kappa;
+        m.stage.delta_ref *= kappa;
+        m
+    }
 }
 
 /// Exact ZOH stage of `c` over `dt`, with the equilibrium (`e_y` = 0) of the
@@ -179,6 +192,11 @@ pub(crate) trait ErrorModel<const NX: usize> {
     const EY: usize;
     /// Index of `e_ψ` in the state.
     const EPSI: usize;
+    /// Whether the curvature enters only as an affine disturbance (`A`, `B`
+    /// and `E_d` independent of it, `c` linear in it), so that one stage
+    /// model per speed and duration serves every curvature
+    /// ([`StageModel::at_curvature`]).
+    const AFFINE_IN_KAPPA: bool = false;
     /// Discrete stage at speed `v` (m/s, already floored), mean curvature
     /// `kappa` (1/m), duration `dt` (s).
     fn stage_model(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<NX>, MpcError>;
@@ -339,6 +357,8 @@ impl DynamicErrorModel {
 impl ErrorModel<5> for DynamicErrorModel {
     const EY: usize = 0;
     const EPSI: usize = 2;
+    // `c = E v κ` and the matrices depend on the speed only.
+    const AFFINE_IN_KAPPA: bool = true;
 
     fn stage_model(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<5>, MpcError> {
         let c = self.continuous(v, kappa)?;

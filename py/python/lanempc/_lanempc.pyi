@@ -476,6 +476,7 @@ class MpcConfig:
     speed_lat_accel_max: float
     speed_v_max: float
     speed_v_min: float
+    speed_resolution: float
     def __new__(
         cls,
         *,
@@ -516,6 +517,7 @@ class MpcConfig:
         speed_lat_accel_max: float = 4.0,
         speed_v_max: float = 8.0,
         speed_v_min: float = 0.0,
+        speed_resolution: float = 0.005,
     ) -> MpcConfig: ...
     def validate(self, params: VehicleParams | None = None) -> None: ...
 
