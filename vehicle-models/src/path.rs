@@ -156,10 +156,19 @@ impl Seg {
         )
     }
 
+    /// `|r'(τ)|`. `sqrt` of the sum of squares (a fraction of `hypot`'s
+    /// cost, in the arc-length quadrature of every path query); `hypot`
+    /// only where the squares would overflow or underflow.
     #[inline]
     fn speed(&self, tau: f64) -> f64 {
-        let (_, d, _) = self.eval(tau);
-        d[0].hypot(d[1])
+        let d = |c: &[f64; 4]| c[1] + tau * (2.0 * c[2] + 3.0 * tau * c[3]);
+        let (dx, dy) = (d(&self.cx), d(&self.cy));
+        let s2 = dx * dx + dy * dy;
+        if s2.is_finite() && s2 > 1e-200 {
+            s2.sqrt()
+        } else {
+            dx.hypot(dy)
+        }
     }
 
     /// Arc length between local parameters `a` and `b` (5-point Gauss–Legendre).
