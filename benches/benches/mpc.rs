@@ -10,9 +10,9 @@
 //! over that sequence (one iteration = one step, cycling through the
 //! recording), so the figure is an average over realistic problems rather
 //! than one lucky QP. The horizon always spans 3 m (ds = 3 m / N).
-//! `exact-speed/*` replays the sine road at N = 30 with
-//! `speed_resolution = 0`, which turns off the reuse of stages, Hessian and
-//! factor that the default speed grid allows.
+//! `exact/*` replays the sine road at N = 30 with `speed_resolution = 0` and
+//! `curvature_resolution = 0`, which turns off the reuse of stages, Hessian
+//! and factor that the default speed and curvature grids allow.
 #![allow(missing_docs, clippy::unwrap_used)]
 
 use std::hint::black_box;
@@ -144,7 +144,7 @@ fn bench_mpc_step(c: &mut Criterion) {
             })
         });
     }
-    // The same sine-road replay at the exact speed (`speed_resolution = 0`):
+    // The same sine-road replay at the exact speed and curvature:
     // every stage's matrix exponential, the Hessian and its factor are
     // rebuilt each step. Side by side with `condensed/inactive` and
     // `condensed/active` (the default speed grid, which reuses them).
@@ -152,6 +152,7 @@ fn bench_mpc_step(c: &mut Criterion) {
         let n = 30;
         let cfg = MpcConfig {
             speed_resolution: 0.0,
+            curvature_resolution: 0.0,
             ..config(n, false, active)
         };
         let states = record(&cfg, &path, active);

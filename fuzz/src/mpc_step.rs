@@ -133,6 +133,7 @@ fn config() -> impl Strategy<Value = MpcConfig> {
             speed_prediction,
             // Mostly in range, sometimes out of it (a config error).
             float_in(-0.01, 0.06),
+            float_in(-0.01, 0.12),
         ),
     )
         .prop_map(|(a, b, c, d)| {
@@ -177,6 +178,7 @@ fn config() -> impl Strategy<Value = MpcConfig> {
                 observer: d.3,
                 speed_prediction: d.4,
                 speed_resolution: d.5,
+                curvature_resolution: d.6,
                 ..MpcConfig::default()
             }
         })

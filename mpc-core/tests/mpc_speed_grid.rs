@@ -17,7 +17,7 @@
 
 use mpc_core::mpc::{
     Discretization, DynamicErrorModel, KinematicErrorModel, LateralMpc, MpcConfig, MpcWeights,
-    PredictionModel, SpeedPrediction, MAX_SPEED_RESOLUTION,
+    PredictionModel, SpeedPrediction, MAX_CURVATURE_RESOLUTION, MAX_SPEED_RESOLUTION,
 };
 use mpc_core::riccati::dare;
 use mpc_core::{Controller, MpcError, VehicleState};
@@ -204,14 +204,21 @@ fn the_first_input_is_the_lqr_law_at_the_grid_speed() {
 }
 
 /// Factorisations of `P` and the steering over 120 steps on a sine road,
-/// speed wandering by ±0.1 % around `v_ref`.
+/// speed wandering by ±0.1 % around `v_ref`, default model (dynamic at
+/// this speed) and curvature grid.
 fn wander(r: f64) -> (u64, Vec<f64>) {
+    wander_with(MpcConfig {
+        speed_resolution: r,
+        ..MpcConfig::default()
+    })
+}
+
+fn wander_with(base: MpcConfig) -> (u64, Vec<f64>) {
     let path = Path::from_fn(|t| [t, 0.6 * (t / 2.5).sin()], 0.0, 60.0, 300, false).unwrap();
     let cfg = MpcConfig {
         v_ref: 2.0,
         horizon: 30,
-        speed_resolution: r,
-        ..MpcConfig::default()
+        ..base
     };
     let mut mpc = LateralMpc::new(cfg).unwrap();
     let mut steer = Vec::new();
@@ -238,13 +245,58 @@ fn a_steady_speed_reuses_the_factor_and_barely_moves_the_steering() {
     let (f_exact, u_exact) = wander(0.0);
     assert!(f_exact >= 115, "exact speed: {f_exact} factorisations");
     assert!(f_grid <= 3, "grid speed: {f_grid} factorisations");
-    let peak = u_exact.iter().fold(0.0f64, |m, u| m.max(u.abs()));
-    let diff = u_grid
-        .iter()
-        .zip(&u_exact)
-        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    let (diff, peak) = steer_gap(&u_grid, &u_exact);
     assert!(peak > 0.05, "the road must ask for steering ({peak})");
     assert!(diff < 0.01 * peak, "steering moved by {diff} of {peak}");
+}
+
+/// Largest steering difference between two runs, and the peak steering.
+fn steer_gap(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let peak = b.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+    let diff = a
+        .iter()
+        .zip(b)
+        .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    (diff, peak)
+}
+
+#[test]
+fn the_kinematic_curvature_grid_barely_moves_the_steering() {
+    let kin = |r: f64| MpcConfig {
+        model: PredictionModel::Kinematic {
+            steer_time_constant: 0.1,
+        },
+        speed_resolution: 0.0,
+        curvature_resolution: r,
+        ..MpcConfig::default()
+    };
+    let (_, u_grid) = wander_with(kin(0.01));
+    let (_, u_coarse) = wander_with(kin(0.1));
+    let (_, u_exact) = wander_with(kin(0.0));
+    let (diff, peak) = steer_gap(&u_grid, &u_exact);
+    assert!(peak > 0.05, "the road must ask for steering ({peak})");
+    assert!(
+        diff < 0.01 * peak,
+        "grid 0.01: steering moved by {diff} of {peak}"
+    );
+    // The test sees the grid: the coarsest one moves it more.
+    let (diff_coarse, _) = steer_gap(&u_coarse, &u_exact);
+    assert!(diff_coarse > diff, "{diff_coarse} vs {diff}");
+}
+
+#[test]
+fn a_curvature_resolution_out_of_range_is_a_config_error() {
+    for r in [-1e-3, MAX_CURVATURE_RESOLUTION * 1.01, f64::NAN] {
+        let cfg = MpcConfig {
+            curvature_resolution: r,
+            ..MpcConfig::default()
+        };
+        let err = LateralMpc::new(cfg).unwrap_err();
+        assert!(
+            matches!(&err, MpcError::InvalidConfig(m) if m.contains("curvature_resolution")),
+            "{r}: {err}"
+        );
+    }
 }
 
 #[test]

@@ -246,7 +246,8 @@ pub(crate) fn run_step<C: Controller + Send + ?Sized>(
 /// - speed: cruise `v_ref` (m/s), `v_min_model` (m/s), and the speed tracker
 ///   `speed_kp`, `speed_ki`, `speed_accel_max`, `speed_decel_max`,
 ///   `speed_jerk_max`, `speed_lat_accel_max`, `speed_v_max`, `speed_v_min`;
-///   `speed_resolution` (relative grid of model speeds, 0 = exact).
+///   `speed_resolution` (relative grid of model speeds, 0 = exact) and
+///   `curvature_resolution` (1/m, the kinematic model's linearisation grid).
 #[pyclass(
     module = "lanempc._lanempc",
     name = "MpcConfig",
@@ -334,6 +335,9 @@ pub struct PyMpcConfig {
     /// on (0 <= r <= 0.05; 0 = the exact speed): stages, Hessian and factor
     /// are reused while the speed stays in one grid cell.
     pub speed_resolution: f64,
+    /// Curvature grid of the kinematic model's linearisation, 1/m
+    /// (0 <= dk <= 0.1; 0 = the exact curvature; the equilibrium is exact).
+    pub curvature_resolution: f64,
 }
 
 impl PyMpcConfig {
@@ -430,6 +434,7 @@ impl PyMpcConfig {
             speed_prediction: mpc_core::mpc::SpeedPrediction::Tracker,
             v_min_model: self.v_min_model,
             speed_resolution: self.speed_resolution,
+            curvature_resolution: self.curvature_resolution,
         };
         cfg.validate()?;
         Ok(cfg)
@@ -448,7 +453,7 @@ impl PyMpcConfig {
         time_budget_s=0.01, max_iter=50, fast_path=true, v_ref=3.0, v_min_model=0.5,
         speed_kp=2.0, speed_ki=0.5, speed_accel_max=3.0, speed_decel_max=5.0,
         speed_jerk_max=30.0, speed_lat_accel_max=4.0, speed_v_max=8.0, speed_v_min=0.0,
-        speed_resolution=0.005))]
+        speed_resolution=0.005, curvature_resolution=0.01))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         model: String,
@@ -489,6 +494,7 @@ impl PyMpcConfig {
         speed_v_max: f64,
         speed_v_min: f64,
         speed_resolution: f64,
+        curvature_resolution: f64,
     ) -> Self {
         Self {
             model,
@@ -529,6 +535,7 @@ impl PyMpcConfig {
             speed_v_max,
             speed_v_min,
             speed_resolution,
+            curvature_resolution,
         }
     }
 
@@ -550,7 +557,7 @@ impl PyMpcConfig {
              slack_weight_l2={:?}, delay_steps={:?}, delay_s={:?}, time_budget_s={:?}, max_iter={:?}, \
              fast_path={:?}, v_ref={:?}, v_min_model={:?}, speed_kp={:?}, speed_ki={:?}, \
              speed_accel_max={:?}, speed_decel_max={:?}, speed_jerk_max={:?}, speed_lat_accel_max={:?}, \
-             speed_v_max={:?}, speed_v_min={:?}, speed_resolution={:?})",
+             speed_v_max={:?}, speed_v_min={:?}, speed_resolution={:?}, curvature_resolution={:?})",
             self.model,
             self.steer_time_constant,
             self.discretization,
@@ -588,7 +595,8 @@ impl PyMpcConfig {
             self.speed_lat_accel_max,
             self.speed_v_max,
             self.speed_v_min,
-            self.speed_resolution
+            self.speed_resolution,
+            self.curvature_resolution
         )
         .replace("\"", "'")
     }
@@ -634,6 +642,7 @@ fn default_mpc_config() -> PyMpcConfig {
         8.0,
         0.0,
         0.005,
+        0.01,
     )
 }
 

@@ -134,12 +134,13 @@ def test_configs_kwargs_repr_validate() -> None:
     assert m.config.model == "dynamic" and m.config.horizon == 15
     for bad in (dict(model="x"), dict(horizon=0), dict(ds=-1.0), dict(move_blocking=[5, 5]),
                 dict(discretization="space"), dict(lane_half_width=0.01),
-                dict(speed_resolution=-0.01), dict(speed_resolution=0.2)):
+                dict(speed_resolution=-0.01), dict(speed_resolution=0.2),
+                dict(curvature_resolution=-1.0), dict(curvature_resolution=0.5)):
         with pytest.raises(lanempc.LanempcError):
             Mpc(config=MpcConfig(**bad))
     assert Mpc(config=MpcConfig(horizon=10, move_blocking=[5, 5])).step(
         VehicleState(y=0.1, v=2.0), Path.straight(), 0.02)[1].predicted_steer.shape == (10,)
-    assert MpcConfig().speed_resolution == 0.005 and repr(c).endswith("speed_resolution=0.005)")
+    assert MpcConfig().speed_resolution == 0.005 and repr(c).endswith("speed_resolution=0.005, curvature_resolution=0.01)")
     assert repr(eval(repr(c), {"MpcConfig": MpcConfig, "inf": float("inf")})) == repr(c)
     assert repr(PidConfig()).startswith("PidConfig(kp=1.0, ki=0.2")
     assert repr(StanleyConfig(k=3.0)).startswith("StanleyConfig(k=3.0")

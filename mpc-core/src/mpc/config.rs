@@ -295,7 +295,20 @@ pub struct MpcConfig {
     /// and its factor are reused instead of rebuilt. `0` evaluates the
     /// model at the exact speed.
     pub speed_resolution: f64,
+    /// Spacing of the curvatures (1/m, `0 ≤ Δκ ≤`
+    /// [`MAX_CURVATURE_RESOLUTION`]) at which the kinematic model is
+    /// linearised: its `A` depends on the curvature, so a stage takes `A_d`,
+    /// `B_d` from the nearest multiple of `Δκ` and keeps the exact
+    /// equilibrium (the curvature feedforward) and affine term of its own
+    /// curvature. The discretised linear parts then repeat along a bend and
+    /// from step to step and are reused. `0` linearises at the exact
+    /// curvature. The dynamic model does not need it: its matrices do not
+    /// depend on the curvature.
+    pub curvature_resolution: f64,
 }
+
+/// Upper bound of [`MpcConfig::curvature_resolution`], 1/m.
+pub const MAX_CURVATURE_RESOLUTION: f64 = 0.1;
 
 /// Upper bound of [`MpcConfig::speed_resolution`] (a 5 % grid: model speed
 /// within 2.5 %).
@@ -338,6 +351,7 @@ impl Default for MpcConfig {
             speed_prediction: SpeedPrediction::Tracker,
             v_min_model: 0.5,
             speed_resolution: 0.005,
+            curvature_resolution: 0.01,
         }
     }
 }
@@ -461,6 +475,12 @@ impl MpcConfig {
         if !(0.0..=MAX_SPEED_RESOLUTION).contains(&r) {
             return Err(MpcError::InvalidConfig(format!(
                 "speed_resolution must be in [0, {MAX_SPEED_RESOLUTION}], got {r}"
+            )));
+        }
+        let r = self.curvature_resolution;
+        if !(0.0..=MAX_CURVATURE_RESOLUTION).contains(&r) {
+            return Err(MpcError::InvalidConfig(format!(
+                "curvature_resolution must be in [0, {MAX_CURVATURE_RESOLUTION}] 1/m, got {r}"
             )));
         }
         Ok(())

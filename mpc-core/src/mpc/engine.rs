@@ -22,8 +22,8 @@ use vehicle_models::{FrenetPose, Path};
 /// Size of the ring of issued commands (delay periods + the two the
 /// observer's prediction needs).
 const RING: usize = MAX_DELAY_STEPS + 2;
-/// Recently computed stages kept for exact reuse.
-const STAGE_CACHE: usize = 8;
+/// Slots of the direct-mapped stage cache (a power of two).
+const STAGE_CACHE: usize = 64;
 /// Recently computed terminal costs kept for exact reuse.
 const TERMINAL_CACHE: usize = 4;
 
@@ -60,8 +60,9 @@ pub(crate) struct Engine<const NX: usize, M: ErrorModel<NX>> {
     terminal: Terminal<NX>,
     terminal_cache: [([u64; 3], Terminal<NX>); TERMINAL_CACHE],
     terminal_next: usize,
-    stage_cache: [([u64; 3], StageModel<NX>); STAGE_CACHE],
-    stage_next: usize,
+    /// Direct-mapped by a hash of the key (speed, curvature of the linear
+    /// part, duration); allocated once.
+    stage_cache: Vec<([u64; 3], StageModel<NX>)>,
     pub(crate) plan: Vec<f64>,
     plan_prev: Vec<f64>,
     have_plan: bool,
@@ -120,8 +121,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             terminal,
             terminal_cache: [([u64::MAX; 3], terminal); TERMINAL_CACHE],
             terminal_next: 0,
-            stage_cache: [([u64::MAX; 3], StageModel::default()); STAGE_CACHE],
-            stage_next: 0,
+            stage_cache: vec![([u64::MAX; 3], StageModel::default()); STAGE_CACHE],
             plan: vec![0.0; n],
             plan_prev: vec![0.0; n],
             have_plan: false,
@@ -215,26 +215,43 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         self.ring[(self.ring_head + RING - (i - 1)) % RING]
     }
 
-    /// Linearised, discretised stage; the last few results are reused when
-    /// (speed, curvature, duration) repeat exactly, which skips the matrix
-    /// exponential. For a model affine in the curvature the curvature is
-    /// not part of the key: the entry is the stage at κ = 1/m, scaled.
-    fn cached_stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<NX>, MpcError> {
-        let k_key = if M::AFFINE_IN_KAPPA { 1.0 } else { kappa };
-        let key = [v.to_bits(), k_key.to_bits(), dt.to_bits()];
-        let st = match self.stage_cache.iter().find(|(k, _)| *k == key) {
-            Some((_, st)) => *st,
-            None => {
-                let st = self.model.stage_model(v, k_key, dt)?;
-                self.stage_cache[self.stage_next] = (key, st);
-                self.stage_next = (self.stage_next + 1) % STAGE_CACHE;
-                st
-            }
-        };
-        Ok(if M::AFFINE_IN_KAPPA {
-            st.at_curvature(kappa)
+    /// Curvature (1/m) at which the linear part of a stage at `kappa` is
+    /// evaluated: 1 for a model affine in the curvature (the entry is scaled),
+    /// else `kappa` on the grid of [`MpcConfig::curvature_resolution`].
+    fn linear_kappa(&self, kappa: f64) -> f64 {
+        let r = self.cfg.curvature_resolution;
+        if M::AFFINE_IN_KAPPA {
+            1.0
+        } else if r == 0.0 || !kappa.is_finite() {
+            kappa
         } else {
+            // `+ 0.0` turns −0 into +0: one key for the straight.
+            (kappa / r).round() * r + 0.0
+        }
+    }
+
+    /// Linearised, discretised stage. Its linear part is cached by (speed,
+    /// curvature of the linear part, duration), which skips the matrix
+    /// exponential whenever they repeat exactly; the equilibrium and the
+    /// affine term are always those of the exact curvature
+    /// ([`ErrorModel::with_affine`]).
+    fn cached_stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<NX>, MpcError> {
+        let k_lin = self.linear_kappa(kappa);
+        let key = [v.to_bits(), k_lin.to_bits(), dt.to_bits()];
+        let h = (key[0] ^ key[1].rotate_left(21) ^ key[2].rotate_left(42))
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        let slot = (h >> 32) as usize % STAGE_CACHE;
+        let st = if self.stage_cache[slot].0 == key {
+            self.stage_cache[slot].1
+        } else {
+            let st = self.model.stage_model(v, k_lin, dt)?;
+            self.stage_cache[slot] = (key, st);
             st
+        };
+        Ok(if k_lin.to_bits() == kappa.to_bits() {
+            st
+        } else {
+            self.model.with_affine(&st, kappa)
         })
     }
 
@@ -553,16 +570,11 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         self.diag.e_psi = pose.e_psi;
     }
 
-    /// Terminal cost of the last stage (cached by its speed, curvature and
-    /// duration; it depends on `A` and `B` only, so not on the curvature of
-    /// a model affine in it).
+    /// Terminal cost of the last stage (cached by its speed, the curvature
+    /// of its linear part and its duration: it depends on `A` and `B` only).
     fn update_terminal(&mut self) {
         let n = self.cfg.horizon;
-        let kappa = if M::AFFINE_IN_KAPPA {
-            1.0
-        } else {
-            self.kappa_stage[n - 1]
-        };
+        let kappa = self.linear_kappa(self.kappa_stage[n - 1]);
         let key = [
             self.v_stage[n - 1].to_bits(),
             kappa.to_bits(),

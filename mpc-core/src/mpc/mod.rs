@@ -73,7 +73,8 @@ pub mod terminal;
 
 pub use config::{
     Discretization, Formulation, LaneBounds, MpcConfig, MpcWeights, ObserverConfig,
-    PredictionModel, SpeedPrediction, MAX_DELAY_STEPS, MAX_HORIZON, MAX_SPEED_RESOLUTION,
+    PredictionModel, SpeedPrediction, MAX_CURVATURE_RESOLUTION, MAX_DELAY_STEPS, MAX_HORIZON,
+    MAX_SPEED_RESOLUTION,
 };
 pub use model::{Continuous, DynamicErrorModel, KinematicErrorModel, Stage, ND};
 pub use problem::{LaneData, ProblemData};

@@ -89,6 +89,12 @@ pub(crate) struct StageModel<const NX: usize> {
     pub x_ref_d: SMatrix<f64, NX, ND>,
     /// Equilibrium steering per unit disturbance.
     pub u_ref_d: SMatrix<f64, 1, ND>,
+    /// Continuous `A` and `B` the stage was discretised from, and
+    /// `Γ = ∫₀^dt e^{Aτ} dτ` (every input column `g` enters as `Γ g`): what
+    /// a new affine term needs ([`ErrorModel::with_affine`]).
+    pub a_c: SMatrix<f64, NX, NX>,
+    pub b_c: SVector<f64, NX>,
+    pub gamma: SMatrix<f64, NX, NX>,
 }
 
 impl<const NX: usize> Default for StageModel<NX> {
@@ -98,6 +104,9 @@ impl<const NX: usize> Default for StageModel<NX> {
             b_d: SMatrix::zeros(),
             x_ref_d: SMatrix::zeros(),
             u_ref_d: SMatrix::zeros(),
+            a_c: SMatrix::zeros(),
+            b_c: SVector::zeros(),
+            gamma: SMatrix::zeros(),
         }
     }
 }
@@ -129,7 +138,8 @@ impl<const NX: usize> StageModel<NX> {
 
 /// Exact ZOH stage of `c` over `dt`, with the equilibrium (`e_y` = 0) of the
 /// discrete model and its sensitivity to the disturbances. `ey` is the
-/// index of `e_y`; `NM` must be `NX + 2 + ND`.
+/// index of `e_y`; `NM` must be `2 NX` (the exponential of `[A I; 0 0] dt`
+/// gives `A_d` and `Γ`, and every column `g` of `B`, `c`, `E_d` is `Γ g`).
 pub(crate) fn discretize<const NX: usize, const NM: usize>(
     c: &Continuous<NX>,
     dt: f64,
@@ -144,7 +154,8 @@ where
     for j in 0..ND {
         cols.set_column(2 + j, &c.e_d.column(j));
     }
-    let (ad, bd) = zoh::<NX, { 2 + ND }, NM>(&c.a, &cols, dt)?;
+    let (ad, gamma) = zoh::<NX, NX, NM>(&c.a, &SMatrix::identity(), dt)?;
+    let bd = gamma * cols;
     // Equilibrium with e_y = 0 of the continuous model (the same point is a
     // fixed point of the exact discretisation): unknowns are the other
     // states and the input, which takes e_y's column.
@@ -183,6 +194,9 @@ where
         b_d: bd.fixed_columns::<ND>(2).into_owned(),
         x_ref_d,
         u_ref_d,
+        a_c: c.a,
+        b_c: c.b,
+        gamma,
     })
 }
 
@@ -200,6 +214,13 @@ pub(crate) trait ErrorModel<const NX: usize> {
     /// Discrete stage at speed `v` (m/s, already floored), mean curvature
     /// `kappa` (1/m), duration `dt` (s).
     fn stage_model(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<NX>, MpcError>;
+    /// The stage at curvature `kappa` (1/m) with the linear part (`A_d`,
+    /// `B_d`, disturbance terms) of `entry`, a stage computed at another
+    /// curvature: the exact equilibrium at `kappa` and the affine term that
+    /// keeps it a fixed point of that linear part. Used for a model whose
+    /// linearisation depends on the curvature, when the linear part is
+    /// taken from a curvature grid ([`super::MpcConfig::curvature_resolution`]).
+    fn with_affine(&self, entry: &StageModel<NX>, kappa: f64) -> StageModel<NX>;
     /// Terminal cost-to-go of the stage cost (augmented DARE, see
     /// [`super::terminal`]).
     fn terminal(
@@ -240,11 +261,17 @@ pub struct KinematicErrorModel {
 }
 
 impl KinematicErrorModel {
+    /// Kinematic slip angle at the CoG and steering angle of the
+    /// equilibrium on a circle of curvature `kappa` (1/m), radians.
+    fn equilibrium(&self, kappa: f64) -> (f64, f64) {
+        let beta = (self.l_r * kappa).clamp(-0.99, 0.99).asin();
+        (beta, (self.wheelbase * kappa / beta.cos()).atan())
+    }
+
     /// Continuous model at speed `v` (m/s) and curvature `kappa` (1/m).
     pub fn continuous(&self, v: f64, kappa: f64) -> Continuous<3> {
         let (l, lr) = (self.wheelbase, self.l_r);
-        let beta = (lr * kappa).clamp(-0.99, 0.99).asin();
-        let delta = (l * kappa / beta.cos()).atan();
+        let (beta, delta) = self.equilibrium(kappa);
         let (t, sec2) = (delta.tan(), 1.0 / delta.cos().powi(2));
         let dbeta = (lr / l) * sec2 / (1.0 + (lr * t / l).powi(2));
         let mut a = SMatrix::<f64, 3, 3>::zeros();
@@ -270,7 +297,7 @@ impl KinematicErrorModel {
     /// curvature `kappa` (1/m), with its equilibrium as reference (no
     /// disturbance): the stage the MPC predicts with.
     pub fn stage(&self, v: f64, kappa: f64, dt: f64) -> Result<Stage<3>, MpcError> {
-        Ok(discretize::<3, 7>(&self.continuous(v, kappa), dt, 0)?.stage)
+        Ok(discretize::<3, 6>(&self.continuous(v, kappa), dt, 0)?.stage)
     }
 }
 
@@ -279,7 +306,18 @@ impl ErrorModel<3> for KinematicErrorModel {
     const EPSI: usize = 1;
 
     fn stage_model(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<3>, MpcError> {
-        discretize::<3, 7>(&self.continuous(v, kappa), dt, Self::EY)
+        discretize::<3, 6>(&self.continuous(v, kappa), dt, Self::EY)
+    }
+
+    fn with_affine(&self, entry: &StageModel<3>, kappa: f64) -> StageModel<3> {
+        let (beta, delta) = self.equilibrium(kappa);
+        let x_ss = SVector::<f64, 3>::new(0.0, -beta, delta);
+        let c = -(entry.a_c * x_ss + entry.b_c * delta);
+        let mut m = *entry;
+        m.stage.w = entry.gamma * c;
+        m.stage.x_ref = x_ss;
+        m.stage.delta_ref = delta;
+        m
     }
 
     fn terminal(
@@ -350,7 +388,7 @@ impl DynamicErrorModel {
     /// disturbance): the stage the MPC predicts with.
     pub fn stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<Stage<5>, MpcError> {
         let c = self.continuous(v, kappa)?;
-        Ok(discretize::<5, 9>(&c, dt, 0)?.stage)
+        Ok(discretize::<5, 10>(&c, dt, 0)?.stage)
     }
 }
 
@@ -362,7 +400,12 @@ impl ErrorModel<5> for DynamicErrorModel {
 
     fn stage_model(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<5>, MpcError> {
         let c = self.continuous(v, kappa)?;
-        discretize::<5, 9>(&c, dt, Self::EY)
+        discretize::<5, 10>(&c, dt, Self::EY)
+    }
+
+    fn with_affine(&self, entry: &StageModel<5>, kappa: f64) -> StageModel<5> {
+        // Affine in the curvature: the entry is the stage at κ = 1/m.
+        entry.at_curvature(kappa)
     }
 
     fn terminal(
@@ -388,5 +431,52 @@ impl ErrorModel<5> for DynamicErrorModel {
             st.yaw_rate - v * pose.curvature,
             st.steer,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn close<const R: usize>(a: &SVector<f64, R>, b: &SVector<f64, R>) -> bool {
+        (a - b).amax() <= 1e-12 * (1.0 + b.amax())
+    }
+
+    /// The linear part of a stage at a nearby grid curvature with the affine
+    /// term of the exact one: the exact equilibrium is a fixed point of it,
+    /// and at the grid curvature itself it is the stage as computed.
+    #[test]
+    fn with_affine_keeps_the_exact_equilibrium_a_fixed_point() {
+        let mut m = KinematicErrorModel {
+            wheelbase: 0.33,
+            l_r: 0.17,
+            tau: 0.1,
+        };
+        for (v, dt) in [(0.7, 0.05), (2.0, 0.075)] {
+            for kappa in [-1.3, -0.2, 0.0, 0.004, 0.5, 2.0] {
+                let exact = m.stage_model(v, kappa, dt).unwrap();
+                let same = m.with_affine(&exact, kappa);
+                assert!(close(&same.stage.w, &exact.stage.w));
+                for k_lin in [kappa - 0.004, kappa + 0.005] {
+                    let entry = m.stage_model(v, k_lin, dt).unwrap();
+                    let s = m.with_affine(&entry, kappa).stage;
+                    assert_eq!((s.a, s.b), (entry.stage.a, entry.stage.b));
+                    let next = s.a * s.x_ref + s.b * s.delta_ref + s.w;
+                    assert!(close(&next, &s.x_ref), "{kappa}: {next:?} vs {:?}", s.x_ref);
+                    assert!(close(&s.x_ref, &exact.stage.x_ref));
+                    assert!((s.delta_ref - exact.stage.delta_ref).abs() < 1e-12);
+                    assert_eq!(s.x_ref[0], 0.0);
+                }
+            }
+        }
+        let mut d = DynamicErrorModel::new(VehicleParams::f1tenth(), 0.1).unwrap();
+        let unit = d.stage_model(2.5, 1.0, 0.05).unwrap();
+        for kappa in [-0.7, 0.0, 0.3] {
+            let exact = d.stage_model(2.5, kappa, 0.05).unwrap().stage;
+            let s = d.with_affine(&unit, kappa).stage;
+            assert!(close(&s.w, &exact.w) && close(&s.x_ref, &exact.x_ref));
+            assert!((s.delta_ref - exact.delta_ref).abs() < 1e-12);
+        }
     }
 }

@@ -477,6 +477,7 @@ class MpcConfig:
     speed_v_max: float
     speed_v_min: float
     speed_resolution: float
+    curvature_resolution: float
     def __new__(
         cls,
         *,
@@ -518,6 +519,7 @@ class MpcConfig:
         speed_v_max: float = 8.0,
         speed_v_min: float = 0.0,
         speed_resolution: float = 0.005,
+        curvature_resolution: float = 0.01,
     ) -> MpcConfig: ...
     def validate(self, params: VehicleParams | None = None) -> None: ...
 
