@@ -72,6 +72,9 @@ pub(crate) struct Engine<const NX: usize, M: ErrorModel<NX>> {
     u_prev: f64,
     have_prev: bool,
     s_hint: Option<f64>,
+    /// The last projection: the hint it started from and the pose (the
+    /// shadowing engine of `Auto` reuses it instead of projecting again).
+    pub(crate) projected: Option<(Option<f64>, FrenetPose)>,
     pub(crate) speed: SpeedTracker,
     pub(crate) diag: Diagnostics,
     obs: Observer<NX>,
@@ -130,6 +133,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             u_prev: 0.0,
             have_prev: false,
             s_hint: None,
+            projected: None,
             speed,
             diag,
             obs: Observer::default(),
@@ -150,6 +154,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         self.u_prev = 0.0;
         self.have_prev = false;
         self.s_hint = None;
+        self.projected = None;
         self.obs = Observer::default();
         self.speed.reset();
         self.diag.status = SolveStatus::NotApplicable;
@@ -311,12 +316,15 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         }
     }
 
-    /// Project, measure and update the disturbance observer.
+    /// Project, measure and update the disturbance observer. `known`: a
+    /// projection of this state on this path by another engine (the hint it
+    /// started from, the pose), used when that hint is this engine's own.
     fn observe(
         &mut self,
         state: &VehicleState,
         path: &Path,
         dt: f64,
+        known: Option<(Option<f64>, FrenetPose)>,
     ) -> Result<Measured<NX>, MpcError> {
         if !(dt.is_finite() && dt > 0.0) {
             return Err(MpcError::InvalidTimeStep(dt));
@@ -328,10 +336,14 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         if !(len.is_finite() && len > 0.0) {
             return Err(MpcError::BadPath(format!("path length {len} m")));
         }
-        let pose = path.project(state.x, state.y, state.yaw, self.s_hint)?;
+        let pose = match known {
+            Some((hint, pose)) if hint == self.s_hint => pose,
+            _ => path.project(state.x, state.y, state.yaw, self.s_hint)?,
+        };
         if !(pose.s.is_finite() && pose.e_y.is_finite() && pose.e_psi.is_finite()) {
             return Err(MpcError::BadPath("projection is not finite".into()));
         }
+        self.projected = Some((self.s_hint, pose));
         self.s_hint = Some(pose.s);
         if !self.have_prev {
             self.u_prev = state.steer.clamp(-self.cfg.steer_max, self.cfg.steer_max);
@@ -398,15 +410,17 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
     }
 
     /// Keep the observer and the command history of an inactive engine
-    /// current with the command `u` another engine issued (model switching).
+    /// current with the command `u` another engine issued (model switching);
+    /// `known` is that engine's projection of the same state on the same path.
     pub(crate) fn shadow(
         &mut self,
         state: &VehicleState,
         path: &Path,
         dt: f64,
         u: f64,
+        known: Option<(Option<f64>, FrenetPose)>,
     ) -> Result<(), MpcError> {
-        let meas = self.observe(state, path, dt)?;
+        let meas = self.observe(state, path, dt, known)?;
         self.finish(&meas, path, dt, u)
     }
 
@@ -507,7 +521,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         dt: f64,
     ) -> Result<Command, MpcError> {
         let t0 = Instant::now();
-        let meas = self.observe(state, path, dt)?;
+        let meas = self.observe(state, path, dt, None)?;
         let (x0, s, h) = self.compensate_delay(&meas, path, dt)?;
         let sc = self.build_stages(path, s, h, meas.v_meas, dt)?;
         self.update_terminal();

@@ -400,11 +400,11 @@ impl Controller for LateralMpc {
                 }
                 if *use_dynamic {
                     let cmd = dynamic.step(state, path, dt)?;
-                    kin.shadow(state, path, dt, cmd.steer)?;
+                    kin.shadow(state, path, dt, cmd.steer, dynamic.projected)?;
                     Ok(cmd)
                 } else {
                     let cmd = kin.step(state, path, dt)?;
-                    dynamic.shadow(state, path, dt, cmd.steer)?;
+                    dynamic.shadow(state, path, dt, cmd.steer, kin.projected)?;
                     Ok(cmd)
                 }
             }
