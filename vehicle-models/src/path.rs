@@ -752,8 +752,9 @@ impl Path {
         (i, tau)
     }
 
-    /// Spline parameter for `s ∈ [0, length]` (Newton on the table interval).
-    fn t_of_s(&self, s: f64) -> f64 {
+    /// Segment and local spline parameter for `s ∈ [0, length]` (Newton on
+    /// the table interval).
+    fn seg_tau_of_s(&self, s: f64) -> (usize, f64) {
         let nk = self.table.len();
         let j = self
             .table
@@ -784,7 +785,7 @@ impl Path {
                 break;
             }
         }
-        seg.t0 + tau
+        (seg_i, tau)
     }
 
     /// Arc length of spline parameter `t ∈ [0, t_total]`.
@@ -821,8 +822,7 @@ impl Path {
     }
 
     fn sample_spline_inner(&self, s: f64) -> PathPoint {
-        let t = self.t_of_s(s.clamp(0.0, self.length));
-        let (i, tau) = self.locate_t(t);
+        let (i, tau) = self.seg_tau_of_s(s.clamp(0.0, self.length));
         let (p, d, dd) = self.segs[i].eval(tau);
         let sp2 = d[0] * d[0] + d[1] * d[1];
         let curvature = if sp2 > 0.0 {
