@@ -240,29 +240,34 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
     /// exponential whenever they repeat exactly; the equilibrium and the
     /// affine term are always those of the exact curvature
     /// ([`ErrorModel::with_affine`]).
-    fn cached_stage(&mut self, v: f64, kappa: f64, dt: f64) -> Result<StageModel<NX>, MpcError> {
+    /// Returns the stage (no disturbance) and the cache slot of its entry
+    /// (for the disturbance terms), copying only the stage.
+    fn cached_stage(
+        &mut self,
+        v: f64,
+        kappa: f64,
+        dt: f64,
+    ) -> Result<(Stage<NX>, usize), MpcError> {
         let k_lin = self.linear_kappa(kappa);
         let key = [v.to_bits(), k_lin.to_bits(), dt.to_bits()];
         let h = (key[0] ^ key[1].rotate_left(21) ^ key[2].rotate_left(42))
             .wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let slot = (h >> 32) as usize % STAGE_CACHE;
-        let st = if self.stage_cache[slot].0 == key {
-            self.stage_cache[slot].1
+        if self.stage_cache[slot].0 != key {
+            self.stage_cache[slot] = (key, self.model.stage_model(v, k_lin, dt)?);
+        }
+        let entry = &self.stage_cache[slot].1;
+        let st = if k_lin.to_bits() == kappa.to_bits() {
+            entry.stage
         } else {
-            let st = self.model.stage_model(v, k_lin, dt)?;
-            self.stage_cache[slot] = (key, st);
-            st
+            self.model.with_affine(entry, kappa)
         };
-        Ok(if k_lin.to_bits() == kappa.to_bits() {
-            st
-        } else {
-            self.model.with_affine(&st, kappa)
-        })
+        Ok((st, slot))
     }
 
     /// One propagation segment of `dur` s with input `u` from arc length
     /// `s` (heading `h`) at model speed `v` and travel speed `v_travel`;
-    /// returns the stage model and the new `(s, h)`.
+    /// returns the stage, its cache slot and the new `(s, h)`.
     #[allow(clippy::too_many_arguments)]
     fn segment(
         &mut self,
@@ -272,10 +277,11 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         v: f64,
         v_travel: f64,
         dur: f64,
-    ) -> Result<(StageModel<NX>, f64, f64), MpcError> {
+    ) -> Result<(Stage<NX>, usize, f64, f64), MpcError> {
         let ds = v_travel * dur;
         let (kappa, h1) = Self::mean_kappa(path, s, ds, h);
-        Ok((self.cached_stage(v, kappa, dur)?, s + ds, h1))
+        let (st, slot) = self.cached_stage(v, kappa, dur)?;
+        Ok((st, slot, s + ds, h1))
     }
 
     /// `v` (m/s, > 0) rounded to the speed grid `anchor (1 + r)^k` of
@@ -398,9 +404,9 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             if dur <= 0.0 {
                 continue;
             }
-            let (sm, s1, h1) = self.segment(path, s, h, v, vt, dur)?;
-            x = sm.stage.a * x + sm.stage.b * u + sm.stage.w;
-            bd = sm.stage.a * bd + sm.b_d;
+            let (st, slot, s1, h1) = self.segment(path, s, h, v, vt, dur)?;
+            x = st.a * x + st.b * u + st.w;
+            bd = st.a * bd + self.stage_cache[slot].1.b_d;
             (s, h) = (s1, h1);
         }
         self.obs.x_pred = x;
@@ -451,8 +457,8 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
                 continue;
             }
             let u = self.hist(i + 1);
-            let (sm, s1, h1) = self.segment(path, s, h, meas.v_model, meas.v_meas, dur)?;
-            let st = sm.with_disturbance(&d_hat);
+            let (st, slot, s1, h1) = self.segment(path, s, h, meas.v_model, meas.v_meas, dur)?;
+            let st = self.stage_cache[slot].1.disturb(st, &d_hat);
             x0 = st.a * x0 + st.b * u + st.w;
             (s, h) = (s1, h1);
         }
@@ -499,8 +505,8 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             } else {
                 Self::mean_kappa(path, s, ds_k, h)
             };
-            let sm = self.cached_stage(v_eff, kappa, dt_k)?;
-            self.stages[k] = sm.with_disturbance(&d_hat);
+            let (st, slot) = self.cached_stage(v_eff, kappa, dt_k)?;
+            self.stages[k] = self.stage_cache[slot].1.disturb(st, &d_hat);
             self.v_stage[k] = v_eff;
             self.kappa_stage[k] = kappa;
             if self.cfg.speed_prediction == SpeedPrediction::Tracker {

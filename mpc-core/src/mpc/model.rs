@@ -17,7 +17,7 @@
 //! makes the steady-state lateral error zero on a bend (the curvature
 //! feedforward). With a disturbance estimate `d̂` the reference moves to the
 //! equilibrium of the disturbed model, still with `e_y = 0`
-//! (`StageModel::with_disturbance`).
+//! (`StageModel::disturb`).
 //!
 //! Both models refer the state to the **centre of gravity**, the point
 //! `VehicleState` carries (`VehicleState::from_single_track`), so the
@@ -112,10 +112,10 @@ impl<const NX: usize> Default for StageModel<NX> {
 }
 
 impl<const NX: usize> StageModel<NX> {
-    /// The stage with the disturbance `d` folded into its affine term and
-    /// its reference moved to the disturbed equilibrium.
-    pub fn with_disturbance(&self, d: &SVector<f64, ND>) -> Stage<NX> {
-        let mut s = self.stage;
+    /// The stage `s` (this entry's, or one with this entry's linear part
+    /// and another affine term) with the disturbance `d` folded into its
+    /// affine term and its reference moved to the disturbed equilibrium.
+    pub fn disturb(&self, mut s: Stage<NX>, d: &SVector<f64, ND>) -> Stage<NX> {
         s.w += self.b_d * d;
         s.x_ref += self.x_ref_d * d;
         s.delta_ref += (self.u_ref_d * d)[0];
@@ -127,12 +127,12 @@ impl<const NX: usize> StageModel<NX> {
     /// curvature ([`ErrorModel::AFFINE_IN_KAPPA`]) the affine term, the
     /// equilibrium state and the equilibrium steering are linear in it, and
     /// nothing else depends on it.
-    pub fn at_curvature(&self, kappa: f64) -> Self {
-        let mut m = *self;
-        m.stage.w *= kappa;
-        m.stage.x_ref *= kappa;
-        m.stage.delta_ref *= kappa;
-        m
+    pub fn at_curvature(&self, kappa: f64) -> Stage<NX> {
+        let mut s = self.stage;
+        s.w *= kappa;
+        s.x_ref *= kappa;
+        s.delta_ref *= kappa;
+        s
     }
 }
 
@@ -220,7 +220,7 @@ pub(crate) trait ErrorModel<const NX: usize> {
     /// keeps it a fixed point of that linear part. Used for a model whose
     /// linearisation depends on the curvature, when the linear part is
     /// taken from a curvature grid ([`super::MpcConfig::curvature_resolution`]).
-    fn with_affine(&self, entry: &StageModel<NX>, kappa: f64) -> StageModel<NX>;
+    fn with_affine(&self, entry: &StageModel<NX>, kappa: f64) -> Stage<NX>;
     /// Terminal cost-to-go of the stage cost (augmented DARE, see
     /// [`super::terminal`]).
     fn terminal(
@@ -309,15 +309,16 @@ impl ErrorModel<3> for KinematicErrorModel {
         discretize::<3, 6>(&self.continuous(v, kappa), dt, Self::EY)
     }
 
-    fn with_affine(&self, entry: &StageModel<3>, kappa: f64) -> StageModel<3> {
+    fn with_affine(&self, entry: &StageModel<3>, kappa: f64) -> Stage<3> {
         let (beta, delta) = self.equilibrium(kappa);
         let x_ss = SVector::<f64, 3>::new(0.0, -beta, delta);
         let c = -(entry.a_c * x_ss + entry.b_c * delta);
-        let mut m = *entry;
-        m.stage.w = entry.gamma * c;
-        m.stage.x_ref = x_ss;
-        m.stage.delta_ref = delta;
-        m
+        Stage {
+            w: entry.gamma * c,
+            x_ref: x_ss,
+            delta_ref: delta,
+            ..entry.stage
+        }
     }
 
     fn terminal(
@@ -403,7 +404,7 @@ impl ErrorModel<5> for DynamicErrorModel {
         discretize::<5, 10>(&c, dt, Self::EY)
     }
 
-    fn with_affine(&self, entry: &StageModel<5>, kappa: f64) -> StageModel<5> {
+    fn with_affine(&self, entry: &StageModel<5>, kappa: f64) -> Stage<5> {
         // Affine in the curvature: the entry is the stage at κ = 1/m.
         entry.at_curvature(kappa)
     }
@@ -457,10 +458,10 @@ mod tests {
             for kappa in [-1.3, -0.2, 0.0, 0.004, 0.5, 2.0] {
                 let exact = m.stage_model(v, kappa, dt).unwrap();
                 let same = m.with_affine(&exact, kappa);
-                assert!(close(&same.stage.w, &exact.stage.w));
+                assert!(close(&same.w, &exact.stage.w));
                 for k_lin in [kappa - 0.004, kappa + 0.005] {
                     let entry = m.stage_model(v, k_lin, dt).unwrap();
-                    let s = m.with_affine(&entry, kappa).stage;
+                    let s = m.with_affine(&entry, kappa);
                     assert_eq!((s.a, s.b), (entry.stage.a, entry.stage.b));
                     let next = s.a * s.x_ref + s.b * s.delta_ref + s.w;
                     assert!(close(&next, &s.x_ref), "{kappa}: {next:?} vs {:?}", s.x_ref);
@@ -474,7 +475,7 @@ mod tests {
         let unit = d.stage_model(2.5, 1.0, 0.05).unwrap();
         for kappa in [-0.7, 0.0, 0.3] {
             let exact = d.stage_model(2.5, kappa, 0.05).unwrap().stage;
-            let s = d.with_affine(&unit, kappa).stage;
+            let s = d.with_affine(&unit, kappa);
             assert!(close(&s.w, &exact.w) && close(&s.x_ref, &exact.x_ref));
             assert!((s.delta_ref - exact.delta_ref).abs() < 1e-12);
         }
