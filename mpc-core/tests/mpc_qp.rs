@@ -382,7 +382,27 @@ fn dense_qp_fast_path_and_slack_rule() {
     qp.q_mut()[0] = -1.0;
     assert_eq!(qp.solve().status, QpStatus::Unconstrained);
     assert_eq!(qp.factorizations(), f);
-    // Non-finite data → Failed, never a panic.
-    qp.q_mut()[1] = f64::NAN;
-    assert_eq!(qp.solve().status, QpStatus::Failed);
+    // Non-finite data → Failed, never a panic: in q, in P (also when the
+    // rest of P is as before, whose factor would be reused), in A, and with
+    // or without the active-set fast path.
+    for fast_path in [true, false] {
+        let settings = QpSettings {
+            fast_path,
+            ..QpSettings::default()
+        };
+        let mut qp = DenseQp::new(3, 1, Some(&pat), 4, &lo, &up, &settings).unwrap();
+        let q = [-1.0, 0.0, 0.5];
+        qp.update(&p, &q, Some(&a), &lo, &up).unwrap();
+        assert!(qp.solve().status.is_usable());
+        qp.q_mut()[1] = f64::NAN;
+        assert_eq!(qp.solve().status, QpStatus::Failed);
+        qp.q_mut()[1] = 0.0;
+        qp.p_mut()[(1, 1)] = f64::INFINITY;
+        assert_eq!(qp.solve().status, QpStatus::Failed);
+        qp.p_mut()[(1, 1)] = 1.0;
+        qp.a_mut()[(2, 0)] = f64::NAN;
+        assert_eq!(qp.solve().status, QpStatus::Failed, "fast path {fast_path}");
+        qp.a_mut()[(2, 0)] = 1.0;
+        assert!(qp.solve().status.is_usable());
+    }
 }

@@ -705,12 +705,10 @@ impl DenseQp {
         // Slack candidates must not couple to other variables in P.
         let nf = self.n_free;
         let slack_ok = (nf..self.n).all(|s| (0..self.n).all(|j| j == s || self.p[(s, j)] == 0.0));
-        let data_ok = bounds_ok
-            && slack_ok
-            && self.p.iter().all(|v| v.is_finite())
-            && self.q.iter().all(|v| v.is_finite())
-            && self.a.iter().all(|v| v.is_finite());
-        if !data_ok {
+        // The active-set solver checks P, q and A itself (P only when it
+        // changed); a full scan is needed only without it or when it
+        // reports non-finite numbers (in the data, or only in its iterates).
+        if !(bounds_ok && slack_ok) || (!self.settings.fast_path && !self.numbers_finite()) {
             return self.failed(QpSolver::ActiveSet);
         }
         let budget = self.settings.time_limit_s;
@@ -732,6 +730,9 @@ impl DenseQp {
             let Ok(st) = st else {
                 return self.failed(QpSolver::ActiveSet);
             };
+            if st == ActiveSetStatus::NonFinite && !self.numbers_finite() {
+                return self.failed(QpSolver::ActiveSet);
+            }
             self.last_active_set = Some(st);
             let iterations = self.active.iterations();
             match st {
@@ -772,6 +773,13 @@ impl DenseQp {
             };
         }
         self.clarabel_within(left)
+    }
+
+    /// Whether `P`, `q` and `A` are all finite.
+    fn numbers_finite(&self) -> bool {
+        self.p.iter().all(|v| v.is_finite())
+            && self.q.iter().all(|v| v.is_finite())
+            && self.a.iter().all(|v| v.is_finite())
     }
 
     /// Solve with `clarabel` only (no active set), e.g. to compare both
