@@ -158,9 +158,9 @@ fn bench_mpc_step(c: &mut Criterion) {
         let states = record(&cfg, &path, active);
         let mut mpc = LateralMpc::new(cfg).unwrap();
         let name = if active {
-            "exact-speed/active"
+            "exact/active"
         } else {
-            "exact-speed/inactive"
+            "exact/inactive"
         };
         let mut i = 0usize;
         group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
