@@ -18,7 +18,8 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use criterion::measurement::WallTime;
+use criterion::{criterion_group, criterion_main, BenchmarkGroup, BenchmarkId, Criterion};
 use mpc_core::mpc::{Discretization, Formulation, LaneBounds, LateralMpc, MpcConfig};
 use mpc_core::{Controller, SolveStatus, VehicleState};
 use nalgebra::SVector;
@@ -84,6 +85,25 @@ fn record(cfg: &MpcConfig, path: &Path, active: bool) -> Vec<VehicleState> {
     out
 }
 
+/// Times `Controller::step` over the recorded states, one step an
+/// iteration, cycling through the recording.
+fn replay(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    id: BenchmarkId,
+    mpc: &mut LateralMpc,
+    states: &[VehicleState],
+    path: &Path,
+) {
+    let mut i = 0usize;
+    group.bench_function(id, |b| {
+        b.iter(|| {
+            let s = &states[i % states.len()];
+            i += 1;
+            black_box(mpc.step(black_box(s), path, DT).unwrap())
+        })
+    });
+}
+
 fn bench_mpc_step(c: &mut Criterion) {
     let path = road();
     let mut group = c.benchmark_group("mpc_step");
@@ -117,14 +137,13 @@ fn bench_mpc_step(c: &mut Criterion) {
                     states.len()
                 );
                 mpc.reset();
-                let mut i = 0usize;
-                group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
-                    b.iter(|| {
-                        let s = &states[i % states.len()];
-                        i += 1;
-                        black_box(mpc.step(black_box(s), &path, DT).unwrap())
-                    })
-                });
+                replay(
+                    &mut group,
+                    BenchmarkId::new(name, n),
+                    &mut mpc,
+                    &states,
+                    &path,
+                );
             }
         }
     }
@@ -135,14 +154,8 @@ fn bench_mpc_step(c: &mut Criterion) {
         let cfg = config(n, false, false);
         let states = record(&cfg, &straight, false);
         let mut mpc = LateralMpc::new(cfg).unwrap();
-        let mut i = 0usize;
-        group.bench_with_input(BenchmarkId::new("condensed/straight", n), &n, |b, _| {
-            b.iter(|| {
-                let s = &states[i % states.len()];
-                i += 1;
-                black_box(mpc.step(black_box(s), &straight, DT).unwrap())
-            })
-        });
+        let id = BenchmarkId::new("condensed/straight", n);
+        replay(&mut group, id, &mut mpc, &states, &straight);
     }
     // The same sine-road replay at the exact speed and curvature:
     // every stage's matrix exponential, the Hessian and its factor are
@@ -162,14 +175,13 @@ fn bench_mpc_step(c: &mut Criterion) {
         } else {
             "exact/inactive"
         };
-        let mut i = 0usize;
-        group.bench_with_input(BenchmarkId::new(name, n), &n, |b, _| {
-            b.iter(|| {
-                let s = &states[i % states.len()];
-                i += 1;
-                black_box(mpc.step(black_box(s), &path, DT).unwrap())
-            })
-        });
+        replay(
+            &mut group,
+            BenchmarkId::new(name, n),
+            &mut mpc,
+            &states,
+            &path,
+        );
     }
     group.finish();
 }

@@ -16,50 +16,17 @@
 //!    feedforward alone.
 #![allow(clippy::unwrap_used)]
 
+mod lqr_law;
+use lqr_law::augmented_lqr;
+
 use mpc_core::mpc::{
     Discretization, DynamicErrorModel, KinematicErrorModel, LateralMpc, MpcConfig, MpcWeights,
-    PredictionModel, Stage,
+    PredictionModel,
 };
-use mpc_core::riccati::dare;
 use mpc_core::{Controller, SolveStatus, VehicleState};
 use nalgebra::{SMatrix, SVector};
 use vehicle_models::discretize::zoh;
 use vehicle_models::{Path, VehicleParams};
-
-/// Infinite-horizon LQR of the augmented model of `st` (stage cost
-/// `xᵀQx + r_ff u² + r_dd (u − u_prev)²`): the input at `x`, `u_prev`.
-fn augmented_lqr<const NX: usize, const NA: usize>(
-    st: &Stage<NX>,
-    q: &SVector<f64, NX>,
-    w: &MpcWeights,
-    x: &SVector<f64, NX>,
-    u_prev: f64,
-) -> f64 {
-    assert_eq!(NA, NX + 1);
-    let (r_ff, r_dd) = (w.r_delta_ff, w.r_ddelta);
-    let mut a = SMatrix::<f64, NA, NA>::zeros();
-    a.fixed_view_mut::<NX, NX>(0, 0).copy_from(&st.a);
-    let mut b = SMatrix::<f64, NA, 1>::zeros();
-    b.fixed_view_mut::<NX, 1>(0, 0).copy_from(&st.b);
-    b[NX] = 1.0;
-    let mut qa = SMatrix::<f64, NA, NA>::zeros();
-    for i in 0..NX {
-        qa[(i, i)] = q[i];
-    }
-    qa[(NX, NX)] = r_dd;
-    let mut s = SMatrix::<f64, NA, 1>::zeros();
-    s[NX] = -r_dd;
-    let r = r_ff + r_dd;
-    // Cross term removed: u = v − R⁻¹Sᵀz.
-    let a2 = a - b * s.transpose() / r;
-    let q2 = qa - s * s.transpose() / r;
-    let sol = dare(&a2, &b, &q2, &SMatrix::<f64, 1, 1>::new(r)).unwrap();
-    let k = sol.k + s.transpose() / r;
-    let mut z = SVector::<f64, NA>::zeros();
-    z.fixed_rows_mut::<NX>(0).copy_from(x);
-    z[NX] = u_prev;
-    -(k * z)[0]
-}
 
 fn base_config(model: PredictionModel, disc: Discretization, horizon: usize) -> MpcConfig {
     MpcConfig {
@@ -146,7 +113,7 @@ fn straight_road_first_input_is_the_augmented_lqr_law() {
             let x = SVector::<f64, 3>::from_column_slice(mpc.initial_state());
             assert_eq!(x, SVector::from([0.05, 0.03, 0.02]));
             let q = SVector::from([w.q_ey, w.q_epsi, 0.0]);
-            let u_lqr = augmented_lqr::<3, 4>(&st, &q, &w, &x, state.steer);
+            let u_lqr = augmented_lqr::<3, 4>(&st.a, &st.b, &q, &w, &x, state.steer);
             assert!(
                 (u - u_lqr).abs() < 1e-6,
                 "kinematic {disc:?} N={horizon}: mpc {u} lqr {u_lqr}"
@@ -174,7 +141,7 @@ fn straight_road_first_input_is_the_augmented_lqr_law() {
             ]);
             assert!((x - expect).norm() < 1e-12);
             let q = SVector::from([w.q_ey, w.q_ey_dot, w.q_epsi, w.q_epsi_dot, 0.0]);
-            let u_lqr = augmented_lqr::<5, 6>(&st, &q, &w, &x, state.steer);
+            let u_lqr = augmented_lqr::<5, 6>(&st.a, &st.b, &q, &w, &x, state.steer);
             assert!(
                 (u - u_lqr).abs() < 1e-6,
                 "dynamic {disc:?} N={horizon}: mpc {u} lqr {u_lqr}"

@@ -15,13 +15,15 @@
 //!    than the model's own speed error would suggest.
 #![allow(clippy::unwrap_used)]
 
+mod lqr_law;
+use lqr_law::augmented_lqr;
+
 use mpc_core::mpc::{
-    Discretization, DynamicErrorModel, KinematicErrorModel, LateralMpc, MpcConfig, MpcWeights,
-    PredictionModel, SpeedPrediction, MAX_CURVATURE_RESOLUTION, MAX_SPEED_RESOLUTION,
+    Discretization, DynamicErrorModel, KinematicErrorModel, LateralMpc, MpcConfig, PredictionModel,
+    SpeedPrediction, MAX_CURVATURE_RESOLUTION, MAX_SPEED_RESOLUTION,
 };
-use mpc_core::riccati::dare;
 use mpc_core::{Controller, MpcError, VehicleState};
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SVector;
 use vehicle_models::{Path, VehicleParams};
 
 #[test]
@@ -65,43 +67,6 @@ fn grid_speed(v: f64, anchor: f64, r: f64) -> f64 {
         .map(|k| anchor * (1.0 + r).powi(k))
         .min_by(|a, b| (a / v).ln().abs().total_cmp(&(b / v).ln().abs()))
         .unwrap()
-}
-
-/// Augmented-state LQR law (stage cost `xᵀQx + r_ff u² + r_dd (u − u_prev)²`).
-fn lqr<const NX: usize, const NA: usize>(
-    a: &SMatrix<f64, NX, NX>,
-    b: &SVector<f64, NX>,
-    q: &SVector<f64, NX>,
-    w: &MpcWeights,
-    x: &SVector<f64, NX>,
-    u_prev: f64,
-) -> f64 {
-    let (r_ff, r_dd) = (w.r_delta_ff, w.r_ddelta);
-    let mut aa = SMatrix::<f64, NA, NA>::zeros();
-    aa.fixed_view_mut::<NX, NX>(0, 0).copy_from(a);
-    let mut bb = SMatrix::<f64, NA, 1>::zeros();
-    bb.fixed_view_mut::<NX, 1>(0, 0).copy_from(b);
-    bb[NX] = 1.0;
-    let mut qa = SMatrix::<f64, NA, NA>::zeros();
-    for i in 0..NX {
-        qa[(i, i)] = q[i];
-    }
-    qa[(NX, NX)] = r_dd;
-    let mut s = SMatrix::<f64, NA, 1>::zeros();
-    s[NX] = -r_dd;
-    let r = r_ff + r_dd;
-    let sol = dare(
-        &(aa - bb * s.transpose() / r),
-        &bb,
-        &(qa - s * s.transpose() / r),
-        &SMatrix::<f64, 1, 1>::new(r),
-    )
-    .unwrap();
-    let k = sol.k + s.transpose() / r;
-    let mut z = SVector::<f64, NA>::zeros();
-    z.fixed_rows_mut::<NX>(0).copy_from(x);
-    z[NX] = u_prev;
-    -(k * z)[0]
 }
 
 fn config(model: PredictionModel, disc: Discretization, r: f64) -> MpcConfig {
@@ -175,7 +140,7 @@ fn the_first_input_is_the_lqr_law_at_the_grid_speed() {
                 let s = m.stage(vq, 0.0, dt_k).unwrap();
                 let x = SVector::<f64, 3>::from_column_slice(mpc.initial_state());
                 let q = SVector::from([w.q_ey, w.q_epsi, 0.0]);
-                let u_lqr = lqr::<3, 4>(&s.a, &s.b, &q, &w, &x, st.steer);
+                let u_lqr = augmented_lqr::<3, 4>(&s.a, &s.b, &q, &w, &x, st.steer);
                 assert!(
                     (u - u_lqr).abs() < 1e-6,
                     "kinematic v={v} r={r}: {u} vs {u_lqr}"
@@ -191,7 +156,7 @@ fn the_first_input_is_the_lqr_law_at_the_grid_speed() {
                     .unwrap();
                 let x = SVector::<f64, 5>::from_column_slice(mpc.initial_state());
                 let q = SVector::from([w.q_ey, w.q_ey_dot, w.q_epsi, w.q_epsi_dot, 0.0]);
-                let u_lqr = lqr::<5, 6>(&s.a, &s.b, &q, &w, &x, st.steer);
+                let u_lqr = augmented_lqr::<5, 6>(&s.a, &s.b, &q, &w, &x, st.steer);
                 assert!(
                     (u - u_lqr).abs() < 1e-6,
                     "dynamic v={v} r={r}: {u} vs {u_lqr}"
