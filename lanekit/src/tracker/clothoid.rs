@@ -387,49 +387,12 @@ const GL_X: [f64; 3] = [
 ];
 const GL_W: [f64; 3] = [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0];
 
-/// `(sin δ, cos δ)` by their Taylor series, for `|δ| ≤` [`SMALL_TURN`]:
-/// the first omitted terms are below `δ¹¹/11! < 3e-19` and `δ¹²/12! < 3e-21`.
-#[inline]
-fn small_sin_cos(d: f64) -> (f64, f64) {
-    let d2 = d * d;
-    let sin = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0 * (1.0 - d2 / 72.0))));
-    let cos = 1.0
-        - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0 * (1.0 - d2 / 90.0))));
-    (sin, cos)
-}
-
-/// Largest angle (rad) [`small_sin_cos`] is used for.
-const SMALL_TURN: f64 = 0.1;
-
-/// `(sin φ, cos φ)` from `(sin φ_m, cos φ_m)` by the angle addition
-/// formulas when `|φ − φ_m|` is small, else directly.
-#[inline]
-fn sin_cos_near(phi: f64, phi_m: f64, s_m: f64, c_m: f64) -> (f64, f64) {
-    let d = phi - phi_m;
-    if d.abs() <= SMALL_TURN {
-        let (sd, cd) = small_sin_cos(d);
-        (s_m * cd + c_m * sd, c_m * cd - s_m * sd)
-    } else {
-        phi.sin_cos()
-    }
-}
-
-/// One quadrature step of length `h` from `a` (any sign of `h`), with
-/// `(sin φ, cos φ)` at its end. The outer nodes' and the end's sines and
-/// cosines come from the middle node's by the angle addition formulas (one
-/// `sin_cos` per step instead of four: they were most of the lane
-/// tracker's time).
-fn step(st: &LaneState, a: &CurveSample, h: f64) -> (CurveSample, (f64, f64)) {
+/// One quadrature step of length `h` from `a` (any sign of `h`).
+fn step(st: &LaneState, a: &CurveSample, h: f64) -> CurveSample {
     let mut out = *a;
-    let phi_mid = st.angle_at(a.s + GL_X[1] * h);
-    let (s_mid, c_mid) = phi_mid.sin_cos();
     for (&x, &w) in GL_X.iter().zip(&GL_W) {
         let s = a.s + x * h;
-        let (sn, cs) = if x == GL_X[1] {
-            (s_mid, c_mid)
-        } else {
-            sin_cos_near(st.angle_at(s), phi_mid, s_mid, c_mid)
-        };
+        let (sn, cs) = st.angle_at(s).sin_cos();
         let wh = w * h;
         out.p[0] += wh * cs;
         out.p[1] += wh * sn;
@@ -442,8 +405,7 @@ fn step(st: &LaneState, a: &CurveSample, h: f64) -> (CurveSample, (f64, f64)) {
     }
     out.s = a.s + h;
     out.phi = st.angle_at(out.s);
-    let end = sin_cos_near(out.phi, phi_mid, s_mid, c_mid);
-    (out, end)
+    out
 }
 
 /// Longest step (m) keeping the tangent's turn within [`MAX_STEP_TURN`]
@@ -464,18 +426,7 @@ fn max_step(st: &LaneState, s: f64, cap: f64) -> f64 {
 /// Integrates from `a` to arc length `s_to` in steps of at most `cap` m
 /// (and [`MAX_STEP_TURN`] rad).
 fn integrate(st: &LaneState, a: &CurveSample, s_to: f64, cap: f64) -> CurveSample {
-    integrate_with_tangent(st, a, s_to, cap).0
-}
-
-/// [`integrate`], with `(sin φ, cos φ)` of the result.
-fn integrate_with_tangent(
-    st: &LaneState,
-    a: &CurveSample,
-    s_to: f64,
-    cap: f64,
-) -> (CurveSample, (f64, f64)) {
     let mut cur = *a;
-    let mut tangent = None;
     let mut guard = 0;
     while (s_to - cur.s).abs() > 0.0 && guard < 100_000 {
         let left = s_to - cur.s;
@@ -486,8 +437,7 @@ fn integrate_with_tangent(
                 h = (t - cur.s).abs();
             }
         }
-        let (next, end) = step(st, &cur, h.copysign(left));
-        (cur, tangent) = (next, Some(end));
+        cur = step(st, &cur, h.copysign(left));
         for t in [st.transition, st.transition_end()] {
             if (cur.s - t).abs() < 1e-12 {
                 cur.s = t;
@@ -496,7 +446,7 @@ fn integrate_with_tangent(
         guard += 1;
     }
     cur.s = s_to;
-    (cur, tangent.unwrap_or_else(|| cur.phi.sin_cos()))
+    cur
 }
 
 /// The foot sample (arc length 0).
@@ -594,17 +544,12 @@ impl Clothoid {
     /// The centre line at arc length `s` (m): one short quadrature step from
     /// the nearest cached sample (integrated from the cache's end beyond it).
     pub fn eval(&self, s: f64) -> CurveSample {
-        self.eval_with_tangent(s).0
-    }
-
-    /// [`Self::eval`], with `(sin φ, cos φ)` of the sample.
-    fn eval_with_tangent(&self, s: f64) -> (CurveSample, (f64, f64)) {
         if self.samples.is_empty() || !s.is_finite() {
             let o = origin_sample(&self.state);
             return if s.is_finite() {
-                integrate_with_tangent(&self.state, &o, s, 0.5)
+                integrate(&self.state, &o, s, 0.5)
             } else {
-                (o, o.phi.sin_cos())
+                o
             };
         }
         let n = self.samples.len();
@@ -614,7 +559,7 @@ impl Clothoid {
         } else {
             i.clamp(0.0, (n - 1) as f64) as usize
         };
-        integrate_with_tangent(&self.state, &self.samples[i], s, self.h)
+        integrate(&self.state, &self.samples[i], s, self.h)
     }
 
     /// The cached sample nearest to `p` (squared distance; linear scan).
@@ -644,9 +589,9 @@ impl Clothoid {
             .unwrap_or_else(|| self.nearest_sample(p));
         let scale = 1.0 + p[0].abs() + p[1].abs();
         for _ in 0..30 {
-            // Tangent (cos φ, sin φ) and normal (−sin φ, cos φ).
-            let (c, (sn, cs)) = self.eval_with_tangent(s);
-            let (t, n) = ([cs, sn], [-sn, cs]);
+            let c = self.eval(s);
+            let t = c.tangent();
+            let n = c.normal();
             let r = [p[0] - c.p[0], p[1] - c.p[1]];
             let f = r[0] * t[0] + r[1] * t[1];
             let dist = r[0] * n[0] + r[1] * n[1];
@@ -664,8 +609,8 @@ impl Clothoid {
             };
             s += ds.clamp(-lim, lim);
             if ds.abs() <= 1e-12 * scale {
-                let (c, (sn, cs)) = self.eval_with_tangent(s);
-                let n = [-sn, cs];
+                let c = self.eval(s);
+                let n = c.normal();
                 let d = (p[0] - c.p[0]) * n[0] + (p[1] - c.p[1]) * n[1];
                 return (self.state.curvature_at(s) * d < 1.0).then_some((c, d));
             }
@@ -717,20 +662,5 @@ mod tests {
             (hi - q).abs() < 1e-12 && (lo + q).abs() < 1e-12,
             "{lo} {hi}"
         );
-    }
-
-    #[test]
-    fn the_small_angle_series_is_sin_and_cos_to_rounding() {
-        let n = 20_001;
-        for i in 0..n {
-            let d = SMALL_TURN * (2.0 * i as f64 / (n - 1) as f64 - 1.0);
-            let (s, c) = small_sin_cos(d);
-            let (s0, c0) = d.sin_cos();
-            assert!(
-                (s - s0).abs() <= 2.0 * f64::EPSILON * s0.abs().max(1e-300),
-                "sin {d}"
-            );
-            assert!((c - c0).abs() <= 2.0 * f64::EPSILON, "cos {d}");
-        }
     }
 }
