@@ -147,13 +147,19 @@ impl Seg {
     #[inline]
     fn eval(&self, tau: f64) -> ([f64; 2], [f64; 2], [f64; 2]) {
         let p = |c: &[f64; 4]| c[0] + tau * (c[1] + tau * (c[2] + tau * c[3]));
-        let d = |c: &[f64; 4]| c[1] + tau * (2.0 * c[2] + 3.0 * tau * c[3]);
         let dd = |c: &[f64; 4]| 2.0 * c[2] + 6.0 * tau * c[3];
         (
             [p(&self.cx), p(&self.cy)],
-            [d(&self.cx), d(&self.cy)],
+            self.deriv(tau),
             [dd(&self.cx), dd(&self.cy)],
         )
+    }
+
+    /// First derivative w.r.t. `t` at local `τ`.
+    #[inline]
+    fn deriv(&self, tau: f64) -> [f64; 2] {
+        let d = |c: &[f64; 4]| c[1] + tau * (2.0 * c[2] + 3.0 * tau * c[3]);
+        [d(&self.cx), d(&self.cy)]
     }
 
     /// `|r'(τ)|`. `sqrt` of the sum of squares (a fraction of `hypot`'s
@@ -161,8 +167,7 @@ impl Seg {
     /// only where the squares would overflow or underflow.
     #[inline]
     fn speed(&self, tau: f64) -> f64 {
-        let d = |c: &[f64; 4]| c[1] + tau * (2.0 * c[2] + 3.0 * tau * c[3]);
-        let (dx, dy) = (d(&self.cx), d(&self.cy));
+        let [dx, dy] = self.deriv(tau);
         let s2 = dx * dx + dy * dy;
         if s2.is_finite() && s2 > 1e-200 {
             s2.sqrt()

@@ -107,7 +107,8 @@ impl<const NX: usize> Condensed<NX> {
             lam: vec![SVector::zeros(); n],
             h: DMatrix::zeros(n, n),
             g: vec![0.0; n],
-            h_key: vec![0; n * (NX * NX + NX) + 2 * NX * NX + 2 * NX + 4],
+            // Per stage A and B; q_diag, p_f, p_xu; p_uu, r_ff, r_dd, l2.
+            h_key: vec![0; n * (NX * NX + NX) + NX + NX * NX + NX + 4],
             h_valid: false,
             qp,
         };
@@ -151,11 +152,14 @@ impl<const NX: usize> Condensed<NX> {
             .chain(d.p_xu.iter().copied())
             .chain([d.p_uu, d.r_ff, d.r_dd, lane_l2]);
         let mut changed = !self.h_valid;
+        let mut count = 0;
         for (slot, v) in self.h_key.iter_mut().zip(vals) {
             let bits = v.to_bits();
             changed |= *slot != bits;
             *slot = bits;
+            count += 1;
         }
+        debug_assert_eq!(count, self.h_key.len(), "every Hessian input is keyed");
         self.h_valid = true;
         changed
     }

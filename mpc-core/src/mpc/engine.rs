@@ -86,6 +86,8 @@ pub(crate) struct Engine<const NX: usize, M: ErrorModel<NX>> {
     /// same stretch of path.
     ahead: Vec<(f64, f64, f64)>,
     pub(crate) x0_last: SVector<f64, NX>,
+    /// `ln(1 + speed_resolution)`: the speed grid's step in `ln v`.
+    speed_grid_step: f64,
 }
 
 /// What `observe` measured in a step.
@@ -141,6 +143,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             kappa_stage: vec![0.0; n],
             ahead: vec![(0.0, 0.0, 0.0); n],
             x0_last: SVector::zeros(),
+            speed_grid_step: cfg.speed_resolution.ln_1p(),
             cfg,
         })
     }
@@ -235,11 +238,21 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         }
     }
 
-    /// Linearised, discretised stage. Its linear part is cached by (speed,
-    /// curvature of the linear part, duration), which skips the matrix
-    /// exponential whenever they repeat exactly; the equilibrium and the
-    /// affine term are always those of the exact curvature
-    /// ([`ErrorModel::with_affine`]).
+    /// Key of the stage and terminal caches: the bits of the speed, the
+    /// curvature of the linear part ([`Self::linear_kappa`]) and the duration.
+    fn linear_key(&self, v: f64, kappa: f64, dt: f64) -> [u64; 3] {
+        [
+            v.to_bits(),
+            self.linear_kappa(kappa).to_bits(),
+            dt.to_bits(),
+        ]
+    }
+
+    /// Linearised, discretised stage. Its linear part is cached by
+    /// [`Self::linear_key`], which skips the matrix exponential whenever the
+    /// key repeats exactly; the equilibrium and the affine term are always
+    /// those of the exact curvature ([`ErrorModel::with_affine`]).
+    ///
     /// Returns the stage (no disturbance) and the cache slot of its entry
     /// (for the disturbance terms), copying only the stage.
     fn cached_stage(
@@ -248,8 +261,8 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         kappa: f64,
         dt: f64,
     ) -> Result<(Stage<NX>, usize), MpcError> {
-        let k_lin = self.linear_kappa(kappa);
-        let key = [v.to_bits(), k_lin.to_bits(), dt.to_bits()];
+        let key = self.linear_key(v, kappa, dt);
+        let k_lin = f64::from_bits(key[1]);
         let h = (key[0] ^ key[1].rotate_left(21) ^ key[2].rotate_left(42))
             .wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let slot = (h >> 32) as usize % STAGE_CACHE;
@@ -296,7 +309,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         } else {
             1.0
         };
-        let step = r.ln_1p();
+        let step = self.speed_grid_step;
         let k = ((v / anchor).ln() / step).round();
         if k == 0.0 {
             anchor
@@ -594,12 +607,11 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
     /// of its linear part and its duration: it depends on `A` and `B` only).
     fn update_terminal(&mut self) {
         let n = self.cfg.horizon;
-        let kappa = self.linear_kappa(self.kappa_stage[n - 1]);
-        let key = [
-            self.v_stage[n - 1].to_bits(),
-            kappa.to_bits(),
-            self.stages[n - 1].dt.to_bits(),
-        ];
+        let key = self.linear_key(
+            self.v_stage[n - 1],
+            self.kappa_stage[n - 1],
+            self.stages[n - 1].dt,
+        );
         if let Some((_, t)) = self.terminal_cache.iter().find(|(k, _)| *k == key) {
             self.terminal = *t;
             return;
