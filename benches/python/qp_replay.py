@@ -1,5 +1,6 @@
-"""QP replay: the project's QP layer (Rust, `qp_replay` binary: exact
-unconstrained fast path, else persistent clarabel) against OSQP (persistent,
+"""QP replay: the project's QP layer (Rust, `qp_replay` binary: the dense dual
+active-set solver, warm started, with persistent clarabel as its fallback;
+and clarabel alone) against OSQP (persistent,
 warm-started, through the `osqp` Python package) on the same recorded
 sequences of condensed lateral-MPC QPs (`../shared/bench/qp_seq_N*.npz` beside
 the checkout by default, see its README; not part of the repository).
@@ -11,7 +12,9 @@ Run from the repository root:
 It converts each .npz into the plain text format `qp_replay` reads (in a
 temporary directory), runs `cargo run --release -p benches --bin qp_replay`,
 times OSQP on the same QPs in this process, and prints one JSON object with
-median/p90 step times (µs) of both and their ratio.
+the median, p90 and p99 step times (µs) of each, the median over the steps
+with active constraints (those whose unconstrained optimum the file marks
+infeasible, `unc_feasible == False`) and the ratios OSQP / lanempc.
 
 Timing definitions (same for both): one step = load the step's numbers into
 the persistent solver (Rust: `DenseQp::update`; OSQP: `update(Px, q, l, u)`)
@@ -91,13 +94,34 @@ def osqp_replay(z, repeats):
     per_step = np.median(times, axis=1)
     per_step_solve = np.median(solve_times, axis=1)
     return {
-        "median_us": float(np.median(per_step)),
-        "p90_us": float(np.percentile(per_step, 90)),
+        **stats(per_step, z["unc_feasible"]),
         "median_solve_only_us": float(np.median(per_step_solve)),
         "mean_iterations": float(np.mean(iters)),
         "max_abs_err_vs_U_star": err,
         "max_abs_err_u0": err_u0,
     }
+
+
+def stats(per_step_us, unc_feasible):
+    """Median, p90 and p99 over all steps, and the medians over the steps with
+    and without active constraints (the file's own flag, so every solver is
+    split on the same steps)."""
+    t = np.asarray(per_step_us, dtype=float)
+    free = np.asarray(unc_feasible, dtype=bool)
+    return {
+        "median_us": float(np.median(t)),
+        "p90_us": float(np.percentile(t, 90)),
+        "p99_us": float(np.percentile(t, 99)),
+        "constrained_median_us": float(np.median(t[~free])) if (~free).any() else None,
+        "unconstrained_median_us": float(np.median(t[free])) if free.any() else None,
+    }
+
+
+def ours(rust, z):
+    r = dict(rust)
+    r.update(stats(r.pop("per_step_us"), z["unc_feasible"]))
+    r["n_unconstrained_status"] = int(sum(r.pop("unconstrained")))
+    return r
 
 
 def main():
@@ -125,17 +149,19 @@ def main():
                 subprocess.run([binary, txt, str(args.repeats)], check=True, capture_output=True, text=True).stdout
             )
             o = osqp_replay(z, args.repeats)
-            ours = rust["fast_path_then_clarabel"]
+            a = ours(rust["active_set"], z)
             out["results"].append(
                 {
                     "N": n,
                     "steps": int(z["q"].shape[0]),
                     "unc_feasible_in_file": int(np.sum(z["unc_feasible"])),
-                    "lanempc_fast_path_then_clarabel": ours,
-                    "lanempc_clarabel_only": rust["clarabel_only"],
+                    "lanempc_active_set": a,
+                    "lanempc_clarabel_only": ours(rust["clarabel_only"], z),
                     "osqp_warm": o,
-                    "ratio_median_osqp_over_lanempc": o["median_us"] / ours["median_us"],
-                    "ratio_p90_osqp_over_lanempc": o["p90_us"] / ours["p90_us"],
+                    "ratio_median_osqp_over_lanempc": o["median_us"] / a["median_us"],
+                    "ratio_p99_osqp_over_lanempc": o["p99_us"] / a["p99_us"],
+                    "ratio_constrained_osqp_over_lanempc": o["constrained_median_us"]
+                    / a["constrained_median_us"],
                 }
             )
     print(json.dumps(out, indent=2))

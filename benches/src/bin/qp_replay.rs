@@ -1,7 +1,8 @@
 //! Replay a recorded sequence of condensed MPC QPs through the project's QP
-//! layer ([`mpc_core::mpc::DenseQp`]: exact unconstrained fast path, else the
-//! persistent `clarabel` solver updated in place) and print timing and
-//! agreement statistics as one JSON object on stdout.
+//! layer ([`mpc_core::mpc::DenseQp`]: the warm-started dense dual active-set
+//! solver, with the persistent `clarabel` solver as its fallback) and print
+//! per-step times and agreement statistics as one JSON object on stdout;
+//! `benches/python/qp_replay.py` turns them into medians and percentiles.
 //!
 //! Usage: `qp_replay FILE [REPEATS]`. FILE is the whitespace-separated text
 //! written by `benches/python/qp_replay.py`:
@@ -14,11 +15,11 @@
 //! Each QP is `min ½ Uᵀ P U + qᵀ U s.t. l ≤ A U ≤ u`. The time of one step
 //! is `update` (copy P, q, l, u in) plus `solve`; per step the median over
 //! REPEATS passes (default 5) of the whole sequence is kept. Two modes are
-//! run: `fast` (fast path, clarabel when a constraint is active) and
-//! `clarabel` (interior point on every step).
+//! run: `active_set` (the default [`QpSettings`]) and `clarabel_only`
+//! (`fast_path: false`: interior point on every step).
 #![allow(clippy::unwrap_used, clippy::needless_range_loop)]
 
-use mpc_core::mpc::{DenseQp, QpSettings, QpStatus};
+use mpc_core::mpc::{DenseQp, QpSettings, QpSolver, QpStatus};
 use nalgebra::DMatrix;
 use std::time::Instant;
 
@@ -65,28 +66,18 @@ fn read(path: &str) -> Result<(usize, usize, Vec<Qp>), String> {
     Ok((n, m, qps))
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let idx = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[idx]
-}
-
-struct Stats {
-    median_us: f64,
-    p90_us: f64,
-    median_unc_us: f64,
-    median_ip_us: f64,
-    n_unconstrained: usize,
-    n_ip: usize,
+/// What one mode of the replay measured: the per-step time (median over the
+/// repeats, µs) and what the solver reported on the first pass.
+struct Replay {
+    per_step_us: Vec<f64>,
+    unconstrained: Vec<bool>,
+    clarabel: usize,
     n_failed: usize,
     max_err: f64,
     max_err_u0: f64,
-    mean_iters: f64,
 }
 
-fn run(n: usize, m: usize, qps: &[Qp], repeats: usize, fast: bool) -> Stats {
+fn run(n: usize, m: usize, qps: &[Qp], repeats: usize, fast: bool) -> Replay {
     let pattern = DMatrix::from_fn(m, n, |i, j| qps[0].a[(i, j)] != 0.0);
     let settings = QpSettings {
         fast_path: fast,
@@ -95,10 +86,14 @@ fn run(n: usize, m: usize, qps: &[Qp], repeats: usize, fast: bool) -> Stats {
     let mut solver =
         DenseQp::new(n, 0, Some(&pattern), m, &qps[0].l, &qps[0].u, &settings).unwrap();
     let mut times = vec![vec![0.0; repeats]; qps.len()];
-    let mut statuses = vec![QpStatus::Failed; qps.len()];
-    let mut iters = vec![0u32; qps.len()];
-    let mut max_err: f64 = 0.0;
-    let mut max_err_u0: f64 = 0.0;
+    let mut out = Replay {
+        per_step_us: Vec::with_capacity(qps.len()),
+        unconstrained: vec![false; qps.len()],
+        clarabel: 0,
+        n_failed: 0,
+        max_err: 0.0,
+        max_err_u0: 0.0,
+    };
     for r in 0..repeats {
         for (k, qp) in qps.iter().enumerate() {
             let t0 = Instant::now();
@@ -106,88 +101,39 @@ fn run(n: usize, m: usize, qps: &[Qp], repeats: usize, fast: bool) -> Stats {
                 .update(&qp.p, &qp.q, Some(&qp.a), &qp.l, &qp.u)
                 .unwrap();
             let res = solver.solve();
-            let dt = t0.elapsed().as_secs_f64();
-            times[k][r] = dt * 1e6;
-            if r == 0 {
-                statuses[k] = res.status;
-                iters[k] = res.iterations;
-                if res.status.is_usable() {
-                    for (x, y) in res.x.iter().zip(&qp.u_star) {
-                        max_err = max_err.max((x - y).abs());
-                    }
-                    max_err_u0 = max_err_u0.max((res.x[0] - qp.u_star[0]).abs());
-                }
+            times[k][r] = t0.elapsed().as_secs_f64() * 1e6;
+            if r > 0 {
+                continue;
             }
+            out.unconstrained[k] = res.status == QpStatus::Unconstrained;
+            out.clarabel += usize::from(res.solver == QpSolver::Clarabel);
+            if !res.status.is_usable() {
+                out.n_failed += 1;
+                continue;
+            }
+            for (x, y) in res.x.iter().zip(&qp.u_star) {
+                out.max_err = out.max_err.max((x - y).abs());
+            }
+            out.max_err_u0 = out.max_err_u0.max((res.x[0] - qp.u_star[0]).abs());
         }
     }
-    let per_step: Vec<f64> = times
-        .iter_mut()
-        .map(|t| {
-            t.sort_by(|a, b| a.total_cmp(b));
-            t[t.len() / 2]
-        })
-        .collect();
-    let mut all = per_step.clone();
-    all.sort_by(|a, b| a.total_cmp(b));
-    let mut unc: Vec<f64> = per_step
-        .iter()
-        .zip(&statuses)
-        .filter(|(_, s)| **s == QpStatus::Unconstrained)
-        .map(|(t, _)| *t)
-        .collect();
-    unc.sort_by(|a, b| a.total_cmp(b));
-    let mut ip: Vec<f64> = per_step
-        .iter()
-        .zip(&statuses)
-        .filter(|(_, s)| **s != QpStatus::Unconstrained)
-        .map(|(t, _)| *t)
-        .collect();
-    ip.sort_by(|a, b| a.total_cmp(b));
-    let n_ip = ip.len();
-    let ip_iters: Vec<u32> = iters
-        .iter()
-        .zip(&statuses)
-        .filter(|(_, s)| **s != QpStatus::Unconstrained)
-        .map(|(i, _)| *i)
-        .collect();
-    Stats {
-        median_us: percentile(&all, 0.5),
-        p90_us: percentile(&all, 0.9),
-        median_unc_us: percentile(&unc, 0.5),
-        median_ip_us: percentile(&ip, 0.5),
-        n_unconstrained: unc.len(),
-        n_ip,
-        n_failed: statuses.iter().filter(|s| !s.is_usable()).count(),
-        max_err,
-        max_err_u0,
-        mean_iters: if ip_iters.is_empty() {
-            0.0
-        } else {
-            ip_iters.iter().map(|&i| i as f64).sum::<f64>() / ip_iters.len() as f64
-        },
+    for t in &mut times {
+        t.sort_by(|a, b| a.total_cmp(b));
+        out.per_step_us.push(t[t.len() / 2]);
     }
+    out
 }
 
-fn json(name: &str, s: &Stats) -> String {
-    let f = |v: f64| {
-        if v.is_finite() {
-            format!("{v:.3}")
-        } else {
-            "null".to_string()
-        }
-    };
+fn json(name: &str, r: &Replay) -> String {
+    let list = |v: Vec<String>| v.join(", ");
     format!(
-        "\"{name}\": {{\"median_us\": {}, \"p90_us\": {}, \"median_unconstrained_us\": {}, \"median_interior_point_us\": {}, \"n_unconstrained\": {}, \"n_interior_point\": {}, \"n_failed\": {}, \"mean_ip_iterations\": {}, \"max_abs_err_vs_U_star\": {:.3e}, \"max_abs_err_u0\": {:.3e}}}",
-        f(s.median_us),
-        f(s.p90_us),
-        f(s.median_unc_us),
-        f(s.median_ip_us),
-        s.n_unconstrained,
-        s.n_ip,
-        s.n_failed,
-        f(s.mean_iters),
-        s.max_err,
-        s.max_err_u0
+        "\"{name}\": {{\"per_step_us\": [{}], \"unconstrained\": [{}], \"n_clarabel\": {}, \"n_failed\": {}, \"max_abs_err_vs_U_star\": {:.3e}, \"max_abs_err_u0\": {:.3e}}}",
+        list(r.per_step_us.iter().map(|t| format!("{t:.3}")).collect()),
+        list(r.unconstrained.iter().map(|b| b.to_string()).collect()),
+        r.clarabel,
+        r.n_failed,
+        r.max_err,
+        r.max_err_u0
     )
 }
 
@@ -214,7 +160,7 @@ fn main() {
     println!(
         "{{\"N\": {n}, \"steps\": {}, \"repeats\": {repeats}, {}, {}}}",
         qps.len(),
-        json("fast_path_then_clarabel", &fast),
+        json("active_set", &fast),
         json("clarabel_only", &ip)
     );
 }

@@ -78,7 +78,7 @@ pub use config::{
 };
 pub use model::{Continuous, DynamicErrorModel, KinematicErrorModel, Stage, ND};
 pub use problem::{LaneData, ProblemData};
-pub use qp::{DenseQp, QpResult, QpSettings, QpStatus, SparseQp};
+pub use qp::{DenseQp, QpResult, QpSettings, QpSolver, QpStatus, SparseQp};
 pub use terminal::Terminal;
 
 use crate::controller::{Command, Controller, Diagnostics, VehicleState};
