@@ -142,24 +142,28 @@ impl<const NX: usize> Condensed<NX> {
     /// differ from the last build's (or there was none).
     fn hessian_inputs_changed(&mut self, d: &ProblemData<'_, NX>) -> bool {
         let lane_l2 = d.lane.map_or(0.0, |l| l.l2);
-        let stage_vals = d
-            .stages
-            .iter()
-            .flat_map(|st| st.a.iter().chain(st.b.iter()).copied());
-        let vals = stage_vals
-            .chain(d.q_diag.iter().copied())
-            .chain(d.p_f.iter().copied())
-            .chain(d.p_xu.iter().copied())
-            .chain([d.p_uu, d.r_ff, d.r_dd, lane_l2]);
+        // Plain slice loops (a chain of iterators over the same numbers cost
+        // 3 µs a step at N = 30, more than the rest of the build).
         let mut changed = !self.h_valid;
-        let mut count = 0;
-        for (slot, v) in self.h_key.iter_mut().zip(vals) {
-            let bits = v.to_bits();
-            changed |= *slot != bits;
-            *slot = bits;
-            count += 1;
+        let mut at = 0;
+        let mut put = |key: &mut [u64], vals: &[f64]| {
+            let slots = &mut key[at..at + vals.len()];
+            for (slot, v) in slots.iter_mut().zip(vals) {
+                let bits = v.to_bits();
+                changed |= *slot != bits;
+                *slot = bits;
+            }
+            at += vals.len();
+        };
+        for st in d.stages {
+            put(&mut self.h_key, st.a.as_slice());
+            put(&mut self.h_key, st.b.as_slice());
         }
-        debug_assert_eq!(count, self.h_key.len(), "every Hessian input is keyed");
+        put(&mut self.h_key, d.q_diag.as_slice());
+        put(&mut self.h_key, d.p_f.as_slice());
+        put(&mut self.h_key, d.p_xu.as_slice());
+        put(&mut self.h_key, &[d.p_uu, d.r_ff, d.r_dd, lane_l2]);
+        debug_assert_eq!(at, self.h_key.len(), "every Hessian input is keyed");
         self.h_valid = true;
         changed
     }
