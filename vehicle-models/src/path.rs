@@ -762,8 +762,7 @@ impl Path {
     fn seg_tau_of_s(&self, s: f64) -> (usize, f64) {
         let nk = self.table.len();
         let j = self
-            .table
-            .partition_point(|k| k.s <= s)
+            .knot_partition(s)
             .saturating_sub(1)
             .min(nk.saturating_sub(2));
         let (k0, k1) = (self.table[j], self.table[j + 1]);
@@ -777,6 +776,10 @@ impl Path {
         } else {
             a
         };
+        // Newton converges quadratically: after a step below 1e-8 of the
+        // interval the error is about (step² / interval) · |s''/s'|, far
+        // under one ulp of τ, so that step is the last (no verifying pass).
+        let small = 1e-8 * (b - a);
         for _ in 0..8 {
             let f = k0.s + seg.arc(a, tau) - s;
             let sp = seg.speed(tau);
@@ -784,13 +787,57 @@ impl Path {
                 break;
             }
             let next = (tau - f / sp).clamp(a, b);
-            let done = (next - tau).abs() <= 1e-15 * (1.0 + seg.t0 + tau);
+            let step = (next - tau).abs();
             tau = next;
-            if done {
+            if step <= small || step <= 1e-15 * (1.0 + seg.t0 + tau) {
                 break;
             }
         }
         (seg_i, tau)
+    }
+
+    /// `table.partition_point(|k| k.s <= s)`, found from the knot where `s`
+    /// would be if the knots were evenly spaced in arc length (they nearly
+    /// are: `SUB` per segment, segments by chord length), by galloping out
+    /// from there: a few probes instead of a binary search over the whole
+    /// table, which misses the cache on long paths. Same result.
+    fn knot_partition(&self, s: f64) -> usize {
+        let t = &self.table;
+        let n = t.len();
+        let below = |k: &Knot| k.s <= s;
+        if n < 2 || !(s.is_finite() && self.length > 0.0) {
+            return t.partition_point(below);
+        }
+        let guess = ((s / self.length) * (n - 1) as f64).clamp(0.0, (n - 1) as f64) as usize;
+        let mut step = 1;
+        if below(&t[guess]) {
+            // The answer is in (guess, n].
+            let mut lo = guess + 1;
+            loop {
+                let p = lo + step - 1;
+                if p >= n {
+                    return lo + t[lo..].partition_point(below);
+                }
+                if !below(&t[p]) {
+                    return lo + t[lo..p].partition_point(below);
+                }
+                lo = p + 1;
+                step *= 2;
+            }
+        }
+        // The answer is in [0, guess].
+        let mut hi = guess;
+        loop {
+            if hi < step {
+                return t[..hi].partition_point(below);
+            }
+            let p = hi - step;
+            if below(&t[p]) {
+                return p + 1 + t[p + 1..hi].partition_point(below);
+            }
+            hi = p;
+            step *= 2;
+        }
     }
 
     /// Arc length of spline parameter `t ∈ [0, t_total]`.
@@ -998,7 +1045,7 @@ impl Path {
         } else {
             (0.0, s.clamp(0.0, self.length))
         };
-        let j = self.table.partition_point(|k| k.s <= sw).saturating_sub(1) as i64;
+        let j = self.knot_partition(sw).saturating_sub(1) as i64;
         j.min(n) + (laps as i64) * n
     }
 
@@ -1141,6 +1188,65 @@ mod tests {
         assert!((wrap_angle(-PI) - PI).abs() < 1e-15);
         assert!((wrap_angle(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-15);
         assert!((wrap_angle(0.1 + 4.0 * PI) - 0.1).abs() < 1e-12);
+    }
+
+    /// The galloping search from the evenly-spaced guess finds the same
+    /// knot as a binary search over the whole table, on paths whose knots
+    /// are far from evenly spaced too, and at the knots themselves.
+    #[test]
+    fn knot_partition_equals_a_binary_search() {
+        // Waypoint gaps from 1 mm to 20 m: the guess is off by hundreds of knots.
+        let mut uneven = vec![[0.0, 0.0]];
+        let mut x = 0.0;
+        for i in 0..60 {
+            x += if i % 7 == 0 {
+                20.0
+            } else {
+                0.001 * (1 + i % 5) as f64
+            };
+            uneven.push([x, (0.3 * i as f64).sin()]);
+        }
+        let circle: Vec<[f64; 2]> = (0..40)
+            .map(|i| {
+                let a = i as f64 * std::f64::consts::TAU / 40.0;
+                [3.0 * a.cos(), 3.0 * a.sin()]
+            })
+            .collect();
+        let paths = [
+            Path::from_waypoints(&uneven, false),
+            Path::from_waypoints(&circle, true),
+            Path::from_fn(|t| [t, 0.5 * (t / 3.0).sin()], 0.0, 120.0, 600, false),
+        ];
+        for p in paths {
+            let p = p.unwrap_or_else(|e| panic!("{e}"));
+            let mut queries: Vec<f64> = p.table.iter().map(|k| k.s).collect();
+            let len = p.length();
+            queries.extend((0..=2000).map(|i| -1.0 + (len + 2.0) * i as f64 / 2000.0));
+            queries.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, len]);
+            for s in queries {
+                let want = p.table.partition_point(|k| k.s <= s);
+                assert_eq!(p.knot_partition(s), want, "s = {s}");
+            }
+        }
+    }
+
+    /// `seg_tau_of_s` inverts the arc length to round-off although its
+    /// Newton iteration stops after the first step below 1e-8 of the
+    /// interval (no verifying pass): the arc length of the τ it returns,
+    /// by the independent route `s_of_t` (table knot + quadrature), is `s`.
+    #[test]
+    fn seg_tau_of_s_inverts_the_arc_length_to_round_off() {
+        let p = Path::from_fn(|t| [t, 2.0 * (t / 2.0).sin()], 0.0, 60.0, 120, false)
+            .unwrap_or_else(|e| panic!("{e}"));
+        let len = p.length();
+        let mut worst: f64 = 0.0;
+        for i in 0..=5000 {
+            let s = len * i as f64 / 5000.0;
+            let (seg, tau) = p.seg_tau_of_s(s);
+            let back = p.s_of_t(p.segs[seg].t0 + tau);
+            worst = worst.max((back - s).abs());
+        }
+        assert!(worst <= 1e-13 * len, "worst arc-length error {worst} m");
     }
 
     #[test]
