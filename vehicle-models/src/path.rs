@@ -748,9 +748,12 @@ impl Path {
     fn locate_t(&self, t: f64) -> (usize, f64) {
         let nseg = self.segs.len();
         let t = t.clamp(0.0, self.t_total);
-        let i = self
-            .segs
-            .partition_point(|sg| sg.t0 <= t)
+        let guess = if self.t_total > 0.0 && nseg > 0 {
+            ((t / self.t_total) * (nseg - 1) as f64) as usize
+        } else {
+            0
+        };
+        let i = partition_from(&self.segs, guess, |sg| sg.t0 <= t)
             .saturating_sub(1)
             .min(nseg.saturating_sub(1));
         let tau = (t - self.segs[i].t0).clamp(0.0, self.segs[i].h);
@@ -796,48 +799,16 @@ impl Path {
         (seg_i, tau)
     }
 
-    /// `table.partition_point(|k| k.s <= s)`, found from the knot where `s`
-    /// would be if the knots were evenly spaced in arc length (they nearly
-    /// are: `SUB` per segment, segments by chord length), by galloping out
-    /// from there: a few probes instead of a binary search over the whole
-    /// table, which misses the cache on long paths. Same result.
+    /// `table.partition_point(|k| k.s <= s)` by [`partition_from`], from the
+    /// knot where `s` would be if the knots were evenly spaced in arc length
+    /// (they nearly are: `SUB` per segment, segments by chord length).
     fn knot_partition(&self, s: f64) -> usize {
-        let t = &self.table;
-        let n = t.len();
-        let below = |k: &Knot| k.s <= s;
+        let n = self.table.len();
         if n < 2 || !(s.is_finite() && self.length > 0.0) {
-            return t.partition_point(below);
+            return self.table.partition_point(|k| k.s <= s);
         }
         let guess = ((s / self.length) * (n - 1) as f64).clamp(0.0, (n - 1) as f64) as usize;
-        let mut step = 1;
-        if below(&t[guess]) {
-            // The answer is in (guess, n].
-            let mut lo = guess + 1;
-            loop {
-                let p = lo + step - 1;
-                if p >= n {
-                    return lo + t[lo..].partition_point(below);
-                }
-                if !below(&t[p]) {
-                    return lo + t[lo..p].partition_point(below);
-                }
-                lo = p + 1;
-                step *= 2;
-            }
-        }
-        // The answer is in [0, guess].
-        let mut hi = guess;
-        loop {
-            if hi < step {
-                return t[..hi].partition_point(below);
-            }
-            let p = hi - step;
-            if below(&t[p]) {
-                return p + 1 + t[p + 1..hi].partition_point(below);
-            }
-            hi = p;
-            step *= 2;
-        }
+        partition_from(&self.table, guess, |k| k.s <= s)
     }
 
     /// Arc length of spline parameter `t ∈ [0, t_total]`.
@@ -1020,7 +991,8 @@ impl Path {
         };
         let mut prev = outside(a - 1);
         let mut d = self.knot_d2(a, x, y);
-        for k in a..=b {
+        let mut k = a;
+        while k <= b {
             let next = if k < b {
                 self.knot_d2(k + 1, x, y)
             } else {
@@ -1032,9 +1004,41 @@ impl Path {
                     best = Some(c);
                 }
             }
+            if let Some(m) = best.and_then(|bc| self.skip_to(k, b, d, bc.d2)) {
+                // Knots k + 1 ..= m − 1 cannot beat the best: resume at m.
+                (prev, d) = (self.knot_d2(m - 1, x, y), self.knot_d2(m, x, y));
+                k = m;
+                continue;
+            }
             (prev, d) = (d, next);
+            k += 1;
         }
         best
+    }
+
+    /// Exact pruning of the knot scan of [`Self::search_range`]. The path is
+    /// parameterised by arc length, so no point at arc length `s` is nearer
+    /// than `√d_k − |s − s_k|` (a chord is never longer than its arc). Once a
+    /// candidate at squared distance `best` exists, every knot `j` whose
+    /// refinement bracket `[s_{j−1}, s_{j+1}]` lies within `√d_k − √best` of
+    /// knot `k` is worse than it. Returns the first knot `m ≤ b` after such a
+    /// run of at least two knots (the scan resumes there with `d_{m−1}`), or
+    /// `None`. The result of the scan is unchanged, in fewer distance
+    /// evaluations far from the car.
+    fn skip_to(&self, k: i64, b: i64, d2: f64, best: f64) -> Option<i64> {
+        if d2 <= 4.0 * best {
+            return None;
+        }
+        let reach = d2.sqrt() - best.sqrt();
+        let (kn, laps) = self.knot(k);
+        let s_k = kn.s + laps * self.length;
+        // Margin for the arc-length table's round-off.
+        let target = s_k + reach - 1e-9 * (1.0 + s_k.abs());
+        // `j`: the last knot at or before `target`, so s_j ≤ target; knots
+        // up to j − 1 have their whole bracket before `target`.
+        let j = self.knot_index_unwrapped(target);
+        let m = j.min(b);
+        (m > k + 2).then_some(m)
     }
 
     fn knot_index_unwrapped(&self, s: f64) -> i64 {
@@ -1087,6 +1091,47 @@ impl Path {
             }
             w *= 2.0;
         }
+    }
+}
+
+/// `v.partition_point(pred)` for a predicate true on a prefix of `v`,
+/// found by galloping out from `guess` (an index near the answer): a few
+/// probes instead of a binary search over all of `v`, which misses the cache
+/// on long paths. Same result for any `guess`.
+fn partition_from<T>(v: &[T], guess: usize, pred: impl Fn(&T) -> bool) -> usize {
+    let n = v.len();
+    if n == 0 {
+        return 0;
+    }
+    let guess = guess.min(n - 1);
+    let mut step = 1;
+    if pred(&v[guess]) {
+        // The answer is in (guess, n].
+        let mut lo = guess + 1;
+        loop {
+            let p = lo + step - 1;
+            if p >= n {
+                return lo + v[lo..].partition_point(&pred);
+            }
+            if !pred(&v[p]) {
+                return lo + v[lo..p].partition_point(&pred);
+            }
+            lo = p + 1;
+            step *= 2;
+        }
+    }
+    // The answer is in [0, guess].
+    let mut hi = guess;
+    loop {
+        if hi < step {
+            return v[..hi].partition_point(&pred);
+        }
+        let p = hi - step;
+        if pred(&v[p]) {
+            return p + 1 + v[p + 1..hi].partition_point(&pred);
+        }
+        hi = p;
+        step *= 2;
     }
 }
 
@@ -1223,9 +1268,87 @@ mod tests {
             let len = p.length();
             queries.extend((0..=2000).map(|i| -1.0 + (len + 2.0) * i as f64 / 2000.0));
             queries.extend([f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, len]);
-            for s in queries {
+            for &s in &queries {
                 let want = p.table.partition_point(|k| k.s <= s);
                 assert_eq!(p.knot_partition(s), want, "s = {s}");
+            }
+            // Any guess, on the segments' parameters too (`locate_t`).
+            let ts: Vec<f64> = p.segs.iter().map(|g| g.t0).collect();
+            for (i, &s) in queries.iter().enumerate() {
+                let t = s / len * p.t_total;
+                let want = p.segs.partition_point(|g| g.t0 <= t);
+                for guess in [0, i % ts.len(), ts.len() - 1, usize::MAX] {
+                    assert_eq!(partition_from(&p.segs, guess, |g| g.t0 <= t), want);
+                }
+            }
+        }
+    }
+
+    /// The knot scan without [`Path::skip_to`]'s pruning (as it was).
+    fn search_range_unpruned(p: &Path, a: i64, b: i64, x: f64, y: f64) -> Option<Cand> {
+        let n = p.n_intervals() as i64;
+        let full_closed = p.closed && b - a + 1 >= n;
+        let d2 = |k: i64| {
+            if (k < a || k > b) && !full_closed {
+                f64::INFINITY
+            } else {
+                p.knot_d2(k, x, y)
+            }
+        };
+        let mut best: Option<Cand> = None;
+        for k in a..=b {
+            if d2(k) <= d2(k - 1) && d2(k) <= d2(k + 1) {
+                let c = p.refine(k, x, y);
+                if best.is_none_or(|bc| c.d2 < bc.d2) {
+                    best = Some(c);
+                }
+            }
+        }
+        best
+    }
+
+    /// The pruned scan finds the same candidate, bit for bit, as the full
+    /// scan: over whole paths and windows, for points near and far, on an
+    /// open S-road, a closed figure-eight (the branches cross) and a hairpin.
+    #[test]
+    fn pruned_knot_scan_finds_the_same_candidate() {
+        let eight: Vec<[f64; 2]> = (0..80)
+            .map(|i| {
+                let t = i as f64 * std::f64::consts::TAU / 80.0;
+                [6.0 * t.sin(), 3.0 * (2.0 * t).sin()]
+            })
+            .collect();
+        let mut hairpin: Vec<[f64; 2]> = (0..20).map(|i| [i as f64 * 0.5, 0.0]).collect();
+        hairpin.extend((0..=20).map(|i| {
+            let a = -std::f64::consts::FRAC_PI_2 + std::f64::consts::PI * i as f64 / 20.0;
+            [10.0 + 1.2 * a.cos(), 1.2 + 1.2 * a.sin()]
+        }));
+        hairpin.extend((0..20).map(|i| [9.5 - i as f64 * 0.5, 2.4]));
+        let paths = [
+            Path::from_fn(|t| [t, 2.0 * (t / 4.0).sin()], 0.0, 80.0, 300, false),
+            Path::from_waypoints(&eight, true),
+            Path::from_waypoints(&hairpin, false),
+        ];
+        for p in paths {
+            let p = p.unwrap_or_else(|e| panic!("{e}"));
+            let n = p.n_intervals() as i64;
+            let whole = if p.closed { (0, n - 1) } else { (0, n) };
+            // A deterministic cloud around the path: 0 to 4 m off it.
+            for i in 0..400 {
+                let q = p.sample(p.length() * ((i as f64 * 0.618_034) % 1.0));
+                let off = 4.0 * ((i as f64 * 0.414_213) % 1.0) - 2.0;
+                let (x, y) = (q.x - off * q.heading.sin(), q.y + off * q.heading.cos());
+                let hint = p.knot_index_unwrapped(q.s);
+                for (a, b) in [whole, (hint - 160, hint + 160), (hint - 20, hint + 300)] {
+                    let (a, b) = if p.closed {
+                        (a, b)
+                    } else {
+                        (a.max(0), b.min(n))
+                    };
+                    let got = p.search_range(a, b, x, y).map(|c| (c.d2, c.s, c.k));
+                    let want = search_range_unpruned(&p, a, b, x, y).map(|c| (c.d2, c.s, c.k));
+                    assert_eq!(got, want, "point ({x}, {y}), knots {a}..={b}");
+                }
             }
         }
     }
