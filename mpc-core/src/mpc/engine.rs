@@ -248,39 +248,41 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         ]
     }
 
-    /// Linearised, discretised stage. Its linear part is cached by
+    /// Cache slot of the linearised, discretised stage at speed `v`,
+    /// curvature `kappa` and duration `dt`. Its linear part is cached by
     /// [`Self::linear_key`], which skips the matrix exponential whenever the
-    /// key repeats exactly; the equilibrium and the affine term are always
-    /// those of the exact curvature ([`ErrorModel::with_affine`]).
-    ///
-    /// Returns the stage (no disturbance) and the cache slot of its entry
-    /// (for the disturbance terms), copying only the stage.
-    fn cached_stage(
-        &mut self,
-        v: f64,
-        kappa: f64,
-        dt: f64,
-    ) -> Result<(Stage<NX>, usize), MpcError> {
+    /// key repeats exactly.
+    fn stage_slot(&mut self, v: f64, kappa: f64, dt: f64) -> Result<usize, MpcError> {
         let key = self.linear_key(v, kappa, dt);
-        let k_lin = f64::from_bits(key[1]);
         let h = (key[0] ^ key[1].rotate_left(21) ^ key[2].rotate_left(42))
             .wrapping_mul(0x9E37_79B9_7F4A_7C15);
         let slot = (h >> 32) as usize % STAGE_CACHE;
         if self.stage_cache[slot].0 != key {
+            let k_lin = f64::from_bits(key[1]);
             self.stage_cache[slot] = (key, self.model.stage_model(v, k_lin, dt)?);
         }
+        Ok(slot)
+    }
+
+    /// The stage in cache slot `slot` at curvature `kappa` (1/m) and
+    /// disturbance `d`: the equilibrium and the affine term are always those
+    /// of the exact curvature ([`ErrorModel::with_affine`]). Built straight
+    /// into its destination by the callers (a stage of the dynamic model is
+    /// 42 numbers; copies of it through results were 5 % of a step).
+    #[inline]
+    fn stage_at(&self, slot: usize, kappa: f64, d: &SVector<f64, ND>) -> Stage<NX> {
         let entry = &self.stage_cache[slot].1;
-        let st = if k_lin.to_bits() == kappa.to_bits() {
+        let st = if self.linear_kappa(kappa).to_bits() == kappa.to_bits() {
             entry.stage
         } else {
             self.model.with_affine(entry, kappa)
         };
-        Ok((st, slot))
+        entry.disturb(st, d)
     }
 
-    /// One propagation segment of `dur` s with input `u` from arc length
-    /// `s` (heading `h`) at model speed `v` and travel speed `v_travel`;
-    /// returns the stage, its cache slot and the new `(s, h)`.
+    /// One propagation segment of `dur` s from arc length `s` (heading `h`)
+    /// at model speed `v` and travel speed `v_travel`; returns the cache
+    /// slot of its stage, its mean curvature and the new `(s, h)`.
     #[allow(clippy::too_many_arguments)]
     fn segment(
         &mut self,
@@ -290,11 +292,11 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         v: f64,
         v_travel: f64,
         dur: f64,
-    ) -> Result<(Stage<NX>, usize, f64, f64), MpcError> {
+    ) -> Result<(usize, f64, f64, f64), MpcError> {
         let ds = v_travel * dur;
         let (kappa, h1) = Self::mean_kappa(path, s, ds, h);
-        let (st, slot) = self.cached_stage(v, kappa, dur)?;
-        Ok((st, slot, s + ds, h1))
+        let slot = self.stage_slot(v, kappa, dur)?;
+        Ok((slot, kappa, s + ds, h1))
     }
 
     /// `v` (m/s, > 0) rounded to the speed grid `anchor (1 + r)^k` of
@@ -417,7 +419,8 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             if dur <= 0.0 {
                 continue;
             }
-            let (st, slot, s1, h1) = self.segment(path, s, h, v, vt, dur)?;
+            let (slot, kappa, s1, h1) = self.segment(path, s, h, v, vt, dur)?;
+            let st = self.stage_at(slot, kappa, &SVector::zeros());
             x = st.a * x + st.b * u + st.w;
             bd = st.a * bd + self.stage_cache[slot].1.b_d;
             (s, h) = (s1, h1);
@@ -470,8 +473,8 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
                 continue;
             }
             let u = self.hist(i + 1);
-            let (st, slot, s1, h1) = self.segment(path, s, h, meas.v_model, meas.v_meas, dur)?;
-            let st = self.stage_cache[slot].1.disturb(st, &d_hat);
+            let (slot, kappa, s1, h1) = self.segment(path, s, h, meas.v_model, meas.v_meas, dur)?;
+            let st = self.stage_at(slot, kappa, &d_hat);
             x0 = st.a * x0 + st.b * u + st.w;
             (s, h) = (s1, h1);
         }
@@ -518,8 +521,8 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             } else {
                 Self::mean_kappa(path, s, ds_k, h)
             };
-            let (st, slot) = self.cached_stage(v_eff, kappa, dt_k)?;
-            self.stages[k] = self.stage_cache[slot].1.disturb(st, &d_hat);
+            let slot = self.stage_slot(v_eff, kappa, dt_k)?;
+            self.stages[k] = self.stage_at(slot, kappa, &d_hat);
             self.v_stage[k] = v_eff;
             self.kappa_stage[k] = kappa;
             if self.cfg.speed_prediction == SpeedPrediction::Tracker {
