@@ -977,43 +977,64 @@ impl Path {
     /// Best refined local minimum over unwrapped knot indices `[a, b]`
     /// (neighbours outside the range count as infinitely far, except on a
     /// closed path searched over a full lap, where they wrap).
-    fn search_range(&self, a: i64, b: i64, x: f64, y: f64) -> Option<Cand> {
+    /// Best refined candidate over the local minima of the knot distances
+    /// on knots `a..=b` (unwrapped); knots outside count as infinitely far,
+    /// except that a closed path's full range wraps. The scan starts at knot
+    /// `start` (clamped into the range; the hint's knot, where the answer
+    /// usually is) and goes up to `b`, then covers `a..start`, so that the
+    /// pruning of [`Self::skip_to`] works from the start. Candidates are
+    /// ranked by distance, then by knot index, so the result is that of one
+    /// scan from `a` keeping the first best: the order does not matter.
+    fn search_range(&self, a: i64, b: i64, start: i64, x: f64, y: f64) -> Option<Cand> {
         let n = self.n_intervals() as i64;
-        let mut best: Option<Cand> = None;
         let full_closed = self.closed && b - a + 1 >= n;
-        // Each knot's distance is computed once and slid along (prev, d, next).
-        let outside = |k: i64| {
-            if full_closed {
-                self.knot_d2(k, x, y)
-            } else {
+        let d2 = |k: i64| {
+            if (k < a || k > b) && !full_closed {
                 f64::INFINITY
+            } else {
+                self.knot_d2(k, x, y)
             }
         };
-        let mut prev = outside(a - 1);
-        let mut d = self.knot_d2(a, x, y);
-        let mut k = a;
-        while k <= b {
-            let next = if k < b {
-                self.knot_d2(k + 1, x, y)
-            } else {
-                outside(k + 1)
-            };
+        let start = start.clamp(a, b);
+        let mut best: Option<Cand> = None;
+        self.scan(start, b, &d2, &mut best, x, y);
+        if start > a {
+            self.scan(a, start - 1, &d2, &mut best, x, y);
+        }
+        best
+    }
+
+    /// One pass of [`Self::search_range`] over knots `lo..=hi`, `d2` giving
+    /// each knot's squared distance (its neighbours' too).
+    fn scan(
+        &self,
+        lo: i64,
+        hi: i64,
+        d2: &impl Fn(i64) -> f64,
+        best: &mut Option<Cand>,
+        x: f64,
+        y: f64,
+    ) {
+        // Each knot's distance is computed once and slid along (prev, d, next).
+        let (mut prev, mut d) = (d2(lo - 1), d2(lo));
+        let mut k = lo;
+        while k <= hi {
+            let next = d2(k + 1);
             if d <= prev && d <= next {
                 let c = self.refine(k, x, y);
-                if best.is_none_or(|bc| c.d2 < bc.d2) {
-                    best = Some(c);
+                if best.is_none_or(|bc| c.d2 < bc.d2 || (c.d2 == bc.d2 && c.k < bc.k)) {
+                    *best = Some(c);
                 }
             }
-            if let Some(m) = best.and_then(|bc| self.skip_to(k, b, d, bc.d2)) {
+            if let Some(m) = best.and_then(|bc| self.skip_to(k, hi, d, bc.d2)) {
                 // Knots k + 1 ..= m − 1 cannot beat the best: resume at m.
-                (prev, d) = (self.knot_d2(m - 1, x, y), self.knot_d2(m, x, y));
+                (prev, d) = (d2(m - 1), d2(m));
                 k = m;
                 continue;
             }
             (prev, d) = (d, next);
             k += 1;
         }
-        best
     }
 
     /// Exact pruning of the knot scan of [`Self::search_range`]. The path is
@@ -1057,7 +1078,7 @@ impl Path {
         let n = self.n_intervals() as i64;
         let global = |this: &Self| {
             let (a, b) = if this.closed { (0, n - 1) } else { (0, n) };
-            this.search_range(a, b, x, y).map_or(0.0, |c| c.s)
+            this.search_range(a, b, a, x, y).map_or(0.0, |c| c.s)
         };
         let Some(h) = s_hint else {
             return global(self);
@@ -1081,7 +1102,7 @@ impl Path {
                     return global(self);
                 }
             }
-            let Some(c) = self.search_range(a, b, x, y) else {
+            let Some(c) = self.search_range(a, b, self.knot_index_unwrapped(h), x, y) else {
                 return global(self);
             };
             let at_edge =
@@ -1345,7 +1366,9 @@ mod tests {
                     } else {
                         (a.max(0), b.min(n))
                     };
-                    let got = p.search_range(a, b, x, y).map(|c| (c.d2, c.s, c.k));
+                    let got = p.search_range(a, b, hint, x, y).map(|c| (c.d2, c.s, c.k));
+                    let from_a = p.search_range(a, b, a, x, y).map(|c| (c.d2, c.s, c.k));
+                    assert_eq!(from_a, got);
                     let want = search_range_unpruned(&p, a, b, x, y).map(|c| (c.d2, c.s, c.k));
                     assert_eq!(got, want, "point ({x}, {y}), knots {a}..={b}");
                 }
