@@ -22,8 +22,14 @@ use vehicle_models::{FrenetPose, Path};
 /// Size of the ring of issued commands (delay periods + the two the
 /// observer's prediction needs).
 const RING: usize = MAX_DELAY_STEPS + 2;
-/// Slots of the direct-mapped stage cache (a power of two).
-const STAGE_CACHE: usize = 64;
+/// Slots of the stage cache: `STAGE_SETS` sets of `STAGE_WAYS` (set
+/// associative, first in first out within a set). A step looks up about
+/// `N + 5` keys; direct-mapped, 64 slots lost a third of them to collisions
+/// every step on a curving road (a matrix exponential each); 4 ways bring
+/// that to about 1 % for the same working set.
+const STAGE_WAYS: usize = 4;
+const STAGE_SETS: usize = 32;
+const STAGE_CACHE: usize = STAGE_WAYS * STAGE_SETS;
 /// Recently computed terminal costs kept for exact reuse.
 const TERMINAL_CACHE: usize = 4;
 
@@ -63,6 +69,8 @@ pub(crate) struct Engine<const NX: usize, M: ErrorModel<NX>> {
     /// Direct-mapped by a hash of the key (speed, curvature of the linear
     /// part, duration); allocated once.
     stage_cache: Vec<([u64; 3], StageModel<NX>)>,
+    /// Next way to replace in each set of the stage cache.
+    stage_victim: [u8; STAGE_SETS],
     pub(crate) plan: Vec<f64>,
     plan_prev: Vec<f64>,
     have_plan: bool,
@@ -127,6 +135,7 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
             terminal_cache: [([u64::MAX; 3], terminal); TERMINAL_CACHE],
             terminal_next: 0,
             stage_cache: vec![([u64::MAX; 3], StageModel::default()); STAGE_CACHE],
+            stage_victim: [0; STAGE_SETS],
             plan: vec![0.0; n],
             plan_prev: vec![0.0; n],
             have_plan: false,
@@ -256,11 +265,15 @@ impl<const NX: usize, M: ErrorModel<NX>> Engine<NX, M> {
         let key = self.linear_key(v, kappa, dt);
         let h = (key[0] ^ key[1].rotate_left(21) ^ key[2].rotate_left(42))
             .wrapping_mul(0x9E37_79B9_7F4A_7C15);
-        let slot = (h >> 32) as usize % STAGE_CACHE;
-        if self.stage_cache[slot].0 != key {
-            let k_lin = f64::from_bits(key[1]);
-            self.stage_cache[slot] = (key, self.model.stage_model(v, k_lin, dt)?);
+        let set = (h >> 32) as usize % STAGE_SETS * STAGE_WAYS;
+        if let Some(way) = (0..STAGE_WAYS).find(|&w| self.stage_cache[set + w].0 == key) {
+            return Ok(set + way);
         }
+        let victim = &mut self.stage_victim[set / STAGE_WAYS];
+        let slot = set + *victim as usize;
+        *victim = ((*victim as usize + 1) % STAGE_WAYS) as u8;
+        let k_lin = f64::from_bits(key[1]);
+        self.stage_cache[slot] = (key, self.model.stage_model(v, k_lin, dt)?);
         Ok(slot)
     }
 
