@@ -1,9 +1,10 @@
 //! Condensed formulation: the states are eliminated, the decision variables
 //! are the (blocked) steering inputs plus one lane slack per stage.
 //!
-//! Condensing costs `O(N² n_x²)`: the Hessian column `j` comes from one
-//! forward sweep of `Γ_{k,j} = ∂x_{k+1}/∂δ_j` and one backward adjoint sweep
-//! `λ_k = W_k Γ_{k,j} + A_{k+1}ᵀ λ_{k+1}`, `H_ij = B_iᵀ λ_i`.
+//! Condensing costs `O(N² n_x²)`: the forward sweeps of the sensitivities
+//! `Γ_{k,j} = ∂x_{k+1}/∂δ_j`, then the Hessian `H_ij = Γ_{j,i}ᵀ S_j B_j`
+//! (`i ≤ j`) from the cost-to-go of the state weights,
+//! `S_k = W_k + A_{k+1}ᵀ S_{k+1} A_{k+1}`.
 
 // Index loops mirror the maths (stage k, row i, column j).
 #![allow(clippy::needless_range_loop)]
@@ -11,7 +12,7 @@
 use super::problem::ProblemData;
 use super::qp::{DenseQp, QpSettings};
 use crate::MpcError;
-use nalgebra::{DMatrix, SVector};
+use nalgebra::{DMatrix, SMatrix, SVector};
 
 /// Preallocated condensed QP (cache + solver).
 #[derive(Debug)]
@@ -24,7 +25,8 @@ pub(crate) struct Condensed<const NX: usize> {
     /// `gamma[k * n + j] = ∂x_{k+1}/∂δ_j` (zero for j > k).
     gamma: Vec<SVector<f64, NX>>,
     xfree: Vec<SVector<f64, NX>>,
-    lam: Vec<SVector<f64, NX>>,
+    /// `S_k B_k` of the Hessian build (cost-to-go of the state weights times `B`).
+    sb: Vec<SVector<f64, NX>>,
     h: DMatrix<f64>,
     g: Vec<f64>,
     /// Bits of everything the sensitivities, the Hessian and the lane rows
@@ -104,7 +106,7 @@ impl<const NX: usize> Condensed<NX> {
             lanes,
             gamma: vec![SVector::zeros(); n * n],
             xfree: vec![SVector::zeros(); n],
-            lam: vec![SVector::zeros(); n],
+            sb: vec![SVector::zeros(); n],
             h: DMatrix::zeros(n, n),
             g: vec![0.0; n],
             // Per stage A and B; q_diag, p_f, p_xu; p_uu, r_ff, r_dd, l2.
@@ -200,24 +202,25 @@ impl<const NX: usize> Condensed<NX> {
                 self.gamma[k * n + j] = st[k].a * self.gamma[(k - 1) * n + j];
             }
         }
-        // Full-input Hessian by adjoint sweeps.
+        // Full-input Hessian from the cost-to-go of the state weights:
+        // S_k = W_k + A_{k+1}ᵀ S_{k+1} A_{k+1} (backward), then for i ≤ j
+        // H_ij = Σ_{k≥j} Γ_kiᵀ W_k Γ_kj = Γ_jiᵀ S_j B_j. O(N n_x³ + N² n_x),
+        // half the adjoint sweeps' O(N² n_x²) per column at N = 30.
+        let mut s_next = SMatrix::<f64, NX, NX>::zeros();
+        for k in (0..n).rev() {
+            let s_k = if k + 1 < n {
+                let a = &st[k + 1].a;
+                d.weight(k) + a.transpose() * s_next * a
+            } else {
+                d.weight(k)
+            };
+            self.sb[k] = s_k * st[k].b;
+            s_next = s_k;
+        }
         for j in 0..n {
-            let mut lam = SVector::<f64, NX>::zeros();
-            for k in (0..n).rev() {
-                let next = if k + 1 < n {
-                    st[k + 1].a.transpose() * lam
-                } else {
-                    SVector::zeros()
-                };
-                lam = if k >= j {
-                    d.weight(k) * self.gamma[k * n + j] + next
-                } else {
-                    next
-                };
-                self.lam[k] = lam;
-            }
+            let g = self.sb[j];
             for i in 0..=j {
-                let v = st[i].b.dot(&self.lam[i]);
+                let v = self.gamma[j * n + i].dot(&g);
                 self.h[(i, j)] = v;
                 self.h[(j, i)] = v;
             }
@@ -396,6 +399,45 @@ mod tests {
             .chain(qp.u().iter().copied())
             .map(f64::to_bits)
             .collect()
+    }
+
+    /// With no input costs the Hessian is `Σ_k Γ_kᵀ W_k Γ_k`, `Γ_k` the
+    /// response of `x_{k+1}` to unit inputs simulated stage by stage: the
+    /// cost-to-go recursion of the build gives the definition.
+    #[test]
+    fn the_hessian_is_the_weighted_sum_of_simulated_input_responses() {
+        let n = 15;
+        let st = stages(n, 2.0, 0.3);
+        let mut d = data(&st, [0.0; 3], 0.0);
+        (d.r_ff, d.r_dd, d.p_uu, d.lane) = (0.0, 0.0, 0.0, None);
+        d.p_xu = SVector::zeros();
+        d.p_f = SMatrix::from_row_slice(&[3.0, 0.4, 0.1, 0.4, 1.0, 0.2, 0.1, 0.2, 0.5]);
+        let mut c = Condensed::<3>::new(n, &[], false, &QpSettings::default()).unwrap();
+        c.build(&d);
+        // resp[j][k] = x_{k+1} after a unit input at stage j alone.
+        let resp: Vec<Vec<SVector<f64, 3>>> = (0..n)
+            .map(|j| {
+                let mut x = SVector::<f64, 3>::zeros();
+                (0..n)
+                    .map(|k| {
+                        x = st[k].a * x + st[k].b * if k == j { 1.0 } else { 0.0 };
+                        x
+                    })
+                    .collect()
+            })
+            .collect();
+        for i in 0..n {
+            for j in 0..n {
+                let want: f64 = (0..n)
+                    .map(|k| (resp[i][k].transpose() * d.weight(k) * resp[j][k])[0])
+                    .sum();
+                let got = c.qp.p()[(i, j)];
+                assert!(
+                    (got - want).abs() <= 1e-12 * (1.0 + want.abs()),
+                    "H[{i},{j}] {got} vs {want}"
+                );
+            }
+        }
     }
 
     /// A build that reuses the cached Hessian gives bit for bit the QP of a
