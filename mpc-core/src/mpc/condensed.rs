@@ -248,10 +248,15 @@ impl<const NX: usize> Condensed<NX> {
         let nb = self.nb;
         let p = self.qp.p_mut();
         p.fill(0.0);
-        for j in 0..n {
-            let bj = self.block_of[j];
-            for i in 0..n {
-                p[(self.block_of[i], bj)] += self.h[(i, j)];
+        if self.block_of.iter().enumerate().all(|(i, &b)| i == b) {
+            // No move blocking: the blocks are the inputs.
+            p.view_mut((0, 0), (n, n)).copy_from(&self.h);
+        } else {
+            for j in 0..n {
+                let bj = self.block_of[j];
+                for i in 0..n {
+                    p[(self.block_of[i], bj)] += self.h[(i, j)];
+                }
             }
         }
         if let Some(l) = d.lane {
