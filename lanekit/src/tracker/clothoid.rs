@@ -349,7 +349,7 @@ impl LaneState {
 const SAMPLE_CAP: f64 = 0.5;
 
 /// A point of the centre line with the integrals its Jacobians need.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CurveSample {
     /// Arc length from the foot (m, forward positive).
     pub s: f64,
@@ -357,26 +357,65 @@ pub struct CurveSample {
     pub p: [f64; 2],
     /// Tangent angle `φ(s)` (rad).
     pub phi: f64,
+    /// `(cos φ, sin φ)`, kept with `φ` (the quadrature steps rotate it by
+    /// the small angle of each step instead of calling `sin_cos`).
+    pub dir: [f64; 2],
     /// `∫₀ˢ σ n(σ) dσ` (m²).
     pub i1: [f64; 2],
     /// `∫₀ˢ Q(σ) n(σ) dσ` (m³), `Q` as in [`LaneState::angle_at`].
     pub i2: [f64; 2],
 }
 
+impl Default for CurveSample {
+    fn default() -> Self {
+        Self {
+            s: 0.0,
+            p: [0.0; 2],
+            phi: 0.0,
+            dir: [1.0, 0.0],
+            i1: [0.0; 2],
+            i2: [0.0; 2],
+        }
+    }
+}
+
 impl CurveSample {
     /// Unit tangent `(cos φ, sin φ)`.
     #[inline]
     pub fn tangent(&self) -> [f64; 2] {
-        let (s, c) = self.phi.sin_cos();
-        [c, s]
+        self.dir
     }
 
     /// Unit left normal `(−sin φ, cos φ)`.
     #[inline]
     pub fn normal(&self) -> [f64; 2] {
-        let (s, c) = self.phi.sin_cos();
-        [-s, c]
+        [-self.dir[1], self.dir[0]]
     }
+
+    /// `(cos, sin)` of `φ + δ` from this sample's `(cos φ, sin φ)`.
+    #[inline]
+    fn rotated(&self, delta: f64) -> [f64; 2] {
+        let (sd, cd) = small_sin_cos(delta);
+        let [c, s] = self.dir;
+        [c * cd - s * sd, s * cd + c * sd]
+    }
+}
+
+/// `(sin δ, cos δ)`: Taylor series through δ⁹ / δ⁸ for `|δ| ≤ 0.1` (the
+/// turn of a quadrature step; truncation below 1e-21), else `sin_cos`.
+#[inline]
+fn small_sin_cos(d: f64) -> (f64, f64) {
+    if d.abs() > 0.1 {
+        return d.sin_cos();
+    }
+    // Horner in δ² with the Taylor coefficients as constants: products
+    // only (a division by a constant is not turned into a product).
+    const S: [f64; 4] = [-1.0 / 6.0, 1.0 / 120.0, -1.0 / 5040.0, 1.0 / 362_880.0];
+    const C: [f64; 4] = [-1.0 / 2.0, 1.0 / 24.0, -1.0 / 720.0, 1.0 / 40_320.0];
+    let d2 = d * d;
+    let sin = d + d * d2 * (S[0] + d2 * (S[1] + d2 * (S[2] + d2 * S[3])));
+    let cos = 1.0 + d2 * (C[0] + d2 * (C[1] + d2 * (C[2] + d2 * C[3])));
+    (sin, cos)
 }
 
 /// Gauss–Legendre 3-point nodes on [0, 1] and weights.
@@ -392,7 +431,7 @@ fn step(st: &LaneState, a: &CurveSample, h: f64) -> CurveSample {
     let mut out = *a;
     for (&x, &w) in GL_X.iter().zip(&GL_W) {
         let s = a.s + x * h;
-        let (sn, cs) = st.angle_at(s).sin_cos();
+        let [cs, sn] = a.rotated(st.angle_at(s) - a.phi);
         let wh = w * h;
         out.p[0] += wh * cs;
         out.p[1] += wh * sn;
@@ -405,6 +444,7 @@ fn step(st: &LaneState, a: &CurveSample, h: f64) -> CurveSample {
     }
     out.s = a.s + h;
     out.phi = st.angle_at(out.s);
+    out.dir = a.rotated(out.phi - a.phi);
     out
 }
 
@@ -451,10 +491,12 @@ fn integrate(st: &LaneState, a: &CurveSample, s_to: f64, cap: f64) -> CurveSampl
 
 /// The foot sample (arc length 0).
 fn origin_sample(st: &LaneState) -> CurveSample {
+    let (sn, cs) = st.heading.sin_cos();
     CurveSample {
         s: 0.0,
         p: st.foot(),
         phi: st.heading,
+        dir: [cs, sn],
         i1: [0.0; 2],
         i2: [0.0; 2],
     }
@@ -511,14 +553,21 @@ impl Clothoid {
         self.h = h;
         let o = origin_sample(&state);
         self.samples.resize(n_back + n_fwd + 1, o);
+        // Each cached direction exact (no drift of the rotations along the
+        // chain): one `sin_cos` a sample; evaluations step from these.
+        let exact = |mut c: CurveSample| {
+            let (sn, cs) = c.phi.sin_cos();
+            c.dir = [cs, sn];
+            c
+        };
         let mut cur = o;
         for i in (0..n_back).rev() {
-            cur = integrate(&state, &cur, self.s_lo + i as f64 * h, h);
+            cur = exact(integrate(&state, &cur, self.s_lo + i as f64 * h, h));
             self.samples[i] = cur;
         }
         cur = o;
         for i in 1..=n_fwd {
-            cur = integrate(&state, &cur, i as f64 * h, h);
+            cur = exact(integrate(&state, &cur, i as f64 * h, h));
             self.samples[n_back + i] = cur;
         }
     }
@@ -608,7 +657,10 @@ impl Clothoid {
                 f64::INFINITY
             };
             s += ds.clamp(-lim, lim);
-            if ds.abs() <= 1e-12 * scale {
+            // Newton converges quadratically: after a step of 1e-7 (scaled)
+            // the foot is within about κ·1e-14 m, so that step is the last
+            // (a verifying iteration cost a quarter of the tracker's time).
+            if ds.abs() <= 1e-7 * scale {
                 let c = self.eval(s);
                 let n = c.normal();
                 let d = (p[0] - c.p[0]) * n[0] + (p[1] - c.p[1]) * n[1];
@@ -662,5 +714,44 @@ mod tests {
             (hi - q).abs() < 1e-12 && (lo + q).abs() < 1e-12,
             "{lo} {hi}"
         );
+    }
+
+    /// The series agrees with `sin_cos` to round-off on its whole range.
+    #[test]
+    fn small_sin_cos_is_sin_cos_to_round_off() {
+        for i in -1000..=1000 {
+            let d = 0.1 * i as f64 / 1000.0;
+            let (s, c) = small_sin_cos(d);
+            let (s0, c0) = d.sin_cos();
+            assert!(
+                (s - s0).abs() <= 2e-17 && (c - c0).abs() <= 2.3e-16,
+                "δ = {d}"
+            );
+        }
+    }
+
+    /// Evaluations step from the cached samples by rotating their exact
+    /// directions: `dir` is `(cos φ, sin φ)` to round-off everywhere, in a
+    /// tight clothoid bend, inside the cache and far beyond it (many chained
+    /// steps).
+    #[test]
+    fn the_rotated_directions_are_the_cosine_and_sine_of_the_angle() {
+        let st = LaneState {
+            heading: 0.3,
+            curvature: 0.8,
+            curvature_rate: -0.4,
+            width: 0.8,
+            transition: 0.5,
+            transition_length: 1.5,
+            ..LaneState::default()
+        };
+        let c = Clothoid::new(st, -1.0, 3.0, 0.02);
+        let mut worst: f64 = 0.0;
+        for i in 0..=800 {
+            let e = c.eval(-2.0 + 8.0 * i as f64 / 800.0);
+            let (sn, cs) = e.phi.sin_cos();
+            worst = worst.max((e.dir[0] - cs).abs()).max((e.dir[1] - sn).abs());
+        }
+        assert!(worst <= 1e-13, "worst direction error {worst}");
     }
 }
