@@ -22,13 +22,15 @@ use super::table::{Ray, KIND_FAR, KIND_GROUND, KIND_SKY};
 use super::MarkingColor;
 
 thread_local! {
-/// Per-thread work counters of the fast renderer (see [`stats`]).
-pub static STATS: std::cell::Cell<[u64; 8]> = const { std::cell::Cell::new([0; 8]) }; }
+/// Per-thread work counters of the fast renderer (see [`stats`]): one cell
+/// each, so that the per-pixel update is three increments (a copy of the
+/// whole array in and out was a tenth of the full-path pixel's time).
+pub static STATS: [std::cell::Cell<u64>; 8] = const { [const { std::cell::Cell::new(0) }; 8] }; }
 /// This thread's work counters of the fast renderer, for
 /// `examples/synth_time.rs`: pixels on the full (per-pixel) path, lookups,
 /// then lookups per pyramid level.
 pub fn stats() -> [u64; 8] {
-    STATS.with(|c| c.get())
+    STATS.with(|c| c.each_ref().map(std::cell::Cell::get))
 }
 /// Fractional bits of the fixed-point coordinates.
 const FRAC: u32 = 32;
@@ -375,11 +377,10 @@ impl FastProc {
         let dir = &self.raster.levels[l as usize];
         let n = i64::from(taps.max(1));
         STATS.with(|c| {
-            let mut v = c.get();
-            v[0] += 1;
-            v[1] += n as u64;
-            v[2 + l.min(5) as usize] += 1;
-            c.set(v);
+            let bump = |i: usize, by: u64| c[i].set(c[i].get() + by);
+            bump(0, 1);
+            bump(1, n as u64);
+            bump(2 + l.min(5) as usize, 1);
         });
         let centre = Self::tile(p, l);
         let mut acc = [0.0f32; 4];
