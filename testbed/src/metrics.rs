@@ -292,6 +292,10 @@ pub struct Summary {
     pub scenario: String,
     /// Perception name (`truth` or `camera`).
     pub perception: String,
+    /// Renderer of the camera frames (`reference` or `fast`); `null` under
+    /// truth perception (and in summaries written before it was recorded).
+    #[serde(default)]
+    pub renderer: Option<String>,
     /// Nominal speed, m/s.
     #[serde(with = "nullable_f64")]
     pub speed_mps: f64,
@@ -349,11 +353,12 @@ impl Summary {
         if let Some(r) = runs.iter().find(|r| {
             r.scenario != first.scenario
                 || r.perception != first.perception
+                || r.renderer != first.renderer
                 || r.speed_mps.to_bits() != first.speed_mps.to_bits()
                 || r.seed != first.seed
         }) {
             return Err(TestbedError::config(format!(
-                "runs of one summary must share scenario, perception, speed and seed \
+                "runs of one summary must share scenario, perception (and renderer), speed and seed \
                  ({}/{}/{}/{} vs {}/{}/{}/{})",
                 first.scenario,
                 first.perception,
@@ -369,6 +374,7 @@ impl Summary {
             schema_version: SCHEMA_VERSION,
             scenario: first.scenario.clone(),
             perception: first.perception.clone(),
+            renderer: first.renderer.clone(),
             speed_mps: first.speed_mps,
             seed: first.seed,
             noise,

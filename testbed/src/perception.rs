@@ -229,6 +229,15 @@ impl PerceptionConfig {
         Self::Camera(CameraConfig::default())
     }
 
+    /// Name of the camera's renderer (`"reference"` or `"fast"`), `None`
+    /// under truth perception.
+    pub fn renderer_name(&self) -> Option<&'static str> {
+        match self {
+            Self::Truth(_) => None,
+            Self::Camera(c) => Some(c.renderer.name()),
+        }
+    }
+
     /// `"truth"` or `"camera"`.
     pub fn name(&self) -> &'static str {
         match self {

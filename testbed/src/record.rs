@@ -212,6 +212,10 @@ pub struct Run {
     pub controller: String,
     /// Perception name (`truth` or `camera`).
     pub perception: String,
+    /// Renderer of the camera frames (`reference` or `fast`); `None` under
+    /// truth perception.
+    #[serde(default)]
+    pub renderer: Option<String>,
     /// Nominal speed of the run, m/s.
     pub speed_mps: f64,
     /// Random seed (noise, frame drops, sensor noise of the renderer).

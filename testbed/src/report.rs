@@ -11,6 +11,8 @@
 //!   "schema_version": 1,            // integer, SCHEMA_VERSION
 //!   "scenario": "straight",         // string, scenario name
 //!   "perception": "camera",         // string, "truth" | "camera"
+//!   "renderer": "fast",             // string | null: the camera's renderer,
+//!                                   //   "reference" | "fast"; null under truth
 //!   "speed_mps": 1.5,               // number, nominal speed, m/s
 //!   "seed": 0,                      // integer, random seed
 //!   "noise": 2.0,                   // number | null: truth: lateral noise std, m;

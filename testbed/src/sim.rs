@@ -701,6 +701,7 @@ pub fn run_with(
         scenario: scenario.name.clone(),
         controller: ctrl.name().to_string(),
         perception: cfg.perception.name().to_string(),
+        renderer: cfg.perception.renderer_name().map(str::to_string),
         speed_mps: v_nom,
         seed: cfg.seed,
         lane_width_m: lw,

@@ -122,11 +122,12 @@ fn run_prints_the_summary_json_and_writes_outputs() {
 }
 
 /// `--renderer fast` draws the camera's frames with the other renderer: the
-/// run succeeds and its perceived lane differs from the reference's; an
-/// unknown renderer is a usage error naming the known ones.
+/// run succeeds, its perceived lane differs from the reference's and its
+/// summary names the renderer (`null` under truth perception); an unknown
+/// renderer is a usage error naming the known ones.
 #[test]
 fn the_renderer_option_switches_the_camera_renderer() {
-    let run = |r: &str| {
+    let summary = |r: &str, perception: &str| {
         json(&[
             "run",
             "--scenario",
@@ -135,12 +136,19 @@ fn the_renderer_option_switches_the_camera_renderer() {
             "pid",
             "--duration",
             "1",
+            "--perception",
+            perception,
             "--renderer",
             r,
             "--json",
-        ])["controllers"][0]
-            .clone()
+        ])
     };
+    let run = |r: &str| {
+        let s = summary(r, "camera");
+        assert_eq!(s["renderer"], r, "{s}");
+        s["controllers"][0].clone()
+    };
+    assert!(summary("fast", "truth")["renderer"].is_null());
     let (reference, fast) = (run("reference"), run("fast"));
     for c in [&reference, &fast] {
         assert_eq!(c["completed"], true, "{c}");

@@ -35,6 +35,7 @@ fn run_with(t: &[f64], e_y: &[f64], yaw_rate: &[f64], steer_cmd: &[f64]) -> Run 
         scenario: "hand".into(),
         controller: "mpc".into(),
         perception: "truth".into(),
+        renderer: None,
         speed_mps: 1.0,
         seed: 0,
         lane_width_m: 0.8,

@@ -16,10 +16,11 @@ use testbed::scenario::{Scale, Scenario};
 use testbed::sim::SimConfig;
 
 /// Keys of a summary object: the schema plus the documented additions.
-const SUMMARY_KEYS: [&str; 7] = [
+const SUMMARY_KEYS: [&str; 8] = [
     "schema_version",
     "scenario",
     "perception",
+    "renderer",
     "speed_mps",
     "seed",
     "noise",
@@ -98,6 +99,11 @@ fn check_summary_json(v: &Value, truth: bool) {
     );
     assert!(v["scenario"].is_string());
     assert!(v["perception"].is_string());
+    if truth {
+        assert!(v["renderer"].is_null());
+    } else {
+        assert!(["reference", "fast"].contains(&v["renderer"].as_str().unwrap()));
+    }
     assert!(v["speed_mps"].as_f64().unwrap() > 0.0);
     assert!(v["seed"].is_u64());
     assert!(v["noise"].is_number() || v["noise"].is_null());

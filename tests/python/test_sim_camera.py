@@ -92,6 +92,7 @@ def test_the_fast_renderer_drives_like_the_reference() -> None:
     which the pipeline reads as well as the reference renderer's."""
     runs = {r: tb.run("curve", "mpc", tb.SimConfig(duration_s=4.0, renderer=r)) for r in ("reference", "fast")}
     ref, fast = runs["reference"], runs["fast"]
+    assert (ref["summary"]["renderer"], fast["summary"]["renderer"]) == ("reference", "fast")
     assert not np.array_equal(ref["e_y_perceived"], fast["e_y_perceived"])
     assert fast["summary"]["controllers"][0]["lane_departures"] == 0
     assert perception_error(fast) < 0.01
