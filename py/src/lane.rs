@@ -1052,6 +1052,7 @@ impl PyPipelineConfig {
             "search_margin_px" => self.set_search_margin_px(v),
             "min_line_pixels" => self.set_min_line_pixels(v),
             "reference_x" => self.set_reference_x(v),
+            "filter" => self.set_filter(v),
             _ => Err(err(format!("PipelineConfig has no field {key:?}"))),
         }
     }
@@ -1721,10 +1722,62 @@ impl PyPipelineConfig {
         Ok(())
     }
 
+    /// The lane filter's parameters (`lanekit::tracker::FilterConfig`) as a
+    /// new dict: `enabled` (the filter on, or the per-frame detector with
+    /// smoothing), its random-walk noise densities, odometry noise, priors,
+    /// gates and the lost bounds (units in the Rust docs; "per metre" is per
+    /// metre travelled). Assigning a dict changes the fields it names:
+    /// `cfg.filter = {"enabled": False}`; an unknown name, a wrong type or a
+    /// value the filter rejects raises `LanempcError` and changes nothing.
+    #[getter]
+    fn filter<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (k, v) in filter_fields(&self.inner.tracker.filter)? {
+            match v {
+                serde_json::Value::Bool(b) => d.set_item(k, b)?,
+                serde_json::Value::Number(n) if n.is_u64() => d.set_item(k, n.as_u64())?,
+                serde_json::Value::Number(n) => d.set_item(k, n.as_f64())?,
+                other => return Err(err(format!("filter field {k}: unexpected {other}"))),
+            }
+        }
+        Ok(d)
+    }
+    #[setter]
+    fn set_filter(&mut self, v: &Bound<'_, PyAny>) -> PyResult<()> {
+        let given: Bound<'_, PyDict> = ext(v, "filter", "a dict of filter fields")?;
+        let mut fields = filter_fields(&self.inner.tracker.filter)?;
+        for (k, val) in given.iter() {
+            let key: String = ext(&k, "a filter field name", "a str")?;
+            let name = format!("filter[{key:?}]");
+            let new = match fields.get(&key) {
+                Some(serde_json::Value::Bool(_)) => {
+                    serde_json::Value::from(ext::<bool>(&val, &name, "a bool")?)
+                }
+                Some(serde_json::Value::Number(n)) if n.is_u64() => {
+                    serde_json::Value::from(ext_uint::<u64>(&val, &name, SIZE_MAX)?)
+                }
+                Some(_) => serde_json::Value::from(ext_f64(&val, &name)?),
+                None => {
+                    let known: Vec<&String> = fields.keys().collect();
+                    return Err(err(format!(
+                        "the filter has no field {key:?}; its fields: {known:?}"
+                    )));
+                }
+            };
+            fields.insert(key, new);
+        }
+        let f: lanekit::tracker::FilterConfig =
+            serde_json::from_value(serde_json::Value::Object(fields))
+                .map_err(|e| err(e.to_string()))?;
+        f.validate().map_err(lane_err)?;
+        self.inner.tracker.filter = f;
+        Ok(())
+    }
+
     /// The settable fields as a dict (keyword arguments of the constructor).
     fn to_dict<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(slf.py());
-        for k in FIELDS {
+        for k in FIELDS.iter().chain(&["filter"]) {
             d.set_item(*k, slf.getattr(*k)?)?;
         }
         Ok(d)
@@ -1739,6 +1792,17 @@ impl PyPipelineConfig {
     }
 }
 
+/// The filter's fields by name, as serde writes them.
+fn filter_fields(
+    f: &lanekit::tracker::FilterConfig,
+) -> PyResult<serde_json::Map<String, serde_json::Value>> {
+    match serde_json::to_value(f).map_err(|e| err(e.to_string()))? {
+        serde_json::Value::Object(m) => Ok(m),
+        other => Err(err(format!("filter config serialised as {other}"))),
+    }
+}
+
+/// The scalar fields (the repr's; `to_dict` adds the `filter` dict).
 const FIELDS: &[&str] = &[
     "input_width",
     "input_height",

@@ -424,3 +424,33 @@ def test_pipeline_on_synthetic_frames_against_the_renderer_truth() -> None:
         assert abs(est.offset - truth["lateral_offset"]) < 0.02 * 0.8, (est, truth)
         assert abs(est.heading - truth["heading_error"]) < np.radians(2.0), (est, truth)
         assert abs(est.lane_width - 0.8) < 0.1
+
+
+def test_the_filter_config_is_settable_and_reaches_the_tracker() -> None:
+    """``PipelineConfig.filter`` reads and sets the lane filter's fields: a
+    lost bound no estimate can meet loses the lane under the filter, and does
+    nothing with the filter off; bad names, types and values raise
+    ``LanempcError`` and leave the config as it was."""
+    cam = lane.SynthCamera(lane.SynthConfig.f1tenth_default())
+
+    def statuses(fields: dict) -> list[str]:
+        cfg = lane.PipelineConfig.synthetic_f1tenth()
+        cfg.filter = fields
+        assert all(cfg.filter[k] == v for k, v in fields.items())
+        pipe = lane.LanePipeline(cfg)
+        return [pipe.process(cam.render(0.01 * k, 0.02, 0.0), 1.0).status for k in range(4)]
+
+    assert statuses({}) == ["ok"] * 4
+    assert statuses({"max_offset_std": 1e-6}) == ["lost"] * 4
+    assert statuses({"max_offset_std": 1e-6, "enabled": False}) == ["ok"] * 4
+    cfg = lane.PipelineConfig.synthetic_f1tenth()
+    before = cfg.filter
+    assert before["enabled"] is True and isinstance(before["min_rows"], int)
+    for bad in [{"nope": 1.0}, {"enabled": 1}, {"min_rows": -1}, {"row_noise_px": -1.0},
+                {"max_step_m": float("nan")}, {"gate_max_px": "x"}, 3, None]:
+        with pytest.raises(LanempcError):
+            cfg.filter = bad
+        assert cfg.filter == before
+    # The constructor takes it as a keyword too, and to_dict round-trips it.
+    c = lane.PipelineConfig(filter={"enabled": False})
+    assert lane.PipelineConfig(**c.to_dict()).filter == c.filter and not c.filter["enabled"]
