@@ -137,13 +137,8 @@ fn bench_mpc_step(c: &mut Criterion) {
                     states.len()
                 );
                 mpc.reset();
-                replay(
-                    &mut group,
-                    BenchmarkId::new(name, n),
-                    &mut mpc,
-                    &states,
-                    &path,
-                );
+                let id = BenchmarkId::new(name, n);
+                replay(&mut group, id, &mut mpc, &states, &path);
             }
         }
     }
@@ -175,13 +170,8 @@ fn bench_mpc_step(c: &mut Criterion) {
         } else {
             "exact/inactive"
         };
-        replay(
-            &mut group,
-            BenchmarkId::new(name, n),
-            &mut mpc,
-            &states,
-            &path,
-        );
+        let id = BenchmarkId::new(name, n);
+        replay(&mut group, id, &mut mpc, &states, &path);
     }
     group.finish();
 }

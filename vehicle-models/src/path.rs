@@ -748,11 +748,7 @@ impl Path {
     fn locate_t(&self, t: f64) -> (usize, f64) {
         let nseg = self.segs.len();
         let t = t.clamp(0.0, self.t_total);
-        let guess = if self.t_total > 0.0 && nseg > 0 {
-            ((t / self.t_total) * (nseg - 1) as f64) as usize
-        } else {
-            0
-        };
+        let guess = even_guess(t, self.t_total, nseg);
         let i = partition_from(&self.segs, guess, |sg| sg.t0 <= t)
             .saturating_sub(1)
             .min(nseg.saturating_sub(1));
@@ -803,11 +799,7 @@ impl Path {
     /// knot where `s` would be if the knots were evenly spaced in arc length
     /// (they nearly are: `SUB` per segment, segments by chord length).
     fn knot_partition(&self, s: f64) -> usize {
-        let n = self.table.len();
-        if n < 2 || !(s.is_finite() && self.length > 0.0) {
-            return self.table.partition_point(|k| k.s <= s);
-        }
-        let guess = ((s / self.length) * (n - 1) as f64).clamp(0.0, (n - 1) as f64) as usize;
+        let guess = even_guess(s, self.length, self.table.len());
         partition_from(&self.table, guess, |k| k.s <= s)
     }
 
@@ -974,9 +966,6 @@ impl Path {
         }
     }
 
-    /// Best refined local minimum over unwrapped knot indices `[a, b]`
-    /// (neighbours outside the range count as infinitely far, except on a
-    /// closed path searched over a full lap, where they wrap).
     /// Best refined candidate over the local minima of the knot distances
     /// on knots `a..=b` (unwrapped); knots outside count as infinitely far,
     /// except that a closed path's full range wraps. The scan starts at knot
@@ -1088,6 +1077,7 @@ impl Path {
         } else {
             h.clamp(0.0, self.length)
         };
+        let start = self.knot_index_unwrapped(h);
         let mut w = self.window;
         loop {
             if self.closed && 2.0 * w >= self.length {
@@ -1102,7 +1092,7 @@ impl Path {
                     return global(self);
                 }
             }
-            let Some(c) = self.search_range(a, b, self.knot_index_unwrapped(h), x, y) else {
+            let Some(c) = self.search_range(a, b, start, x, y) else {
                 return global(self);
             };
             let at_edge =
@@ -1113,6 +1103,16 @@ impl Path {
             w *= 2.0;
         }
     }
+}
+
+/// Index in `0..n` where `x` would be if `n` items were evenly spread over
+/// `[0, total]` (a starting guess for [`partition_from`]; 0 when `x` or
+/// `total` is unusable).
+fn even_guess(x: f64, total: f64, n: usize) -> usize {
+    if n < 2 || !(x.is_finite() && total > 0.0) {
+        return 0;
+    }
+    ((x / total) * (n - 1) as f64).clamp(0.0, (n - 1) as f64) as usize
 }
 
 /// `v.partition_point(pred)` for a predicate true on a prefix of `v`,
