@@ -357,17 +357,23 @@ impl Summary {
                 || r.speed_mps.to_bits() != first.speed_mps.to_bits()
                 || r.seed != first.seed
         }) {
+            // scenario/perception[:renderer]/speed/seed
+            let label = |r: &Run| {
+                let renderer = r.renderer.as_deref().map(|n| format!(":{n}"));
+                format!(
+                    "{}/{}{}/{}/{}",
+                    r.scenario,
+                    r.perception,
+                    renderer.unwrap_or_default(),
+                    r.speed_mps,
+                    r.seed
+                )
+            };
             return Err(TestbedError::config(format!(
                 "runs of one summary must share scenario, perception (and renderer), speed and seed \
-                 ({}/{}/{}/{} vs {}/{}/{}/{})",
-                first.scenario,
-                first.perception,
-                first.speed_mps,
-                first.seed,
-                r.scenario,
-                r.perception,
-                r.speed_mps,
-                r.seed
+                 ({} vs {})",
+                label(first),
+                label(r)
             )));
         }
         Ok(Self {

@@ -247,9 +247,18 @@ fn summary_of_runs_checks_that_they_belong_together() {
     let mut c = b.clone();
     c.scenario = "other".into();
     assert!(Summary::from_runs(&[a.clone(), c], None).is_err());
-    let mut d = b;
+    let mut d = b.clone();
     d.speed_mps = 2.0;
-    assert!(Summary::from_runs(&[a, d], None).is_err());
+    assert!(Summary::from_runs(&[a.clone(), d], None).is_err());
+    // Camera runs drawn by different renderers: the error names both.
+    let (mut e, mut f) = (a, b);
+    (e.perception, f.perception) = ("camera".into(), "camera".into());
+    (e.renderer, f.renderer) = (Some("reference".into()), Some("fast".into()));
+    let err = Summary::from_runs(&[e, f], None).unwrap_err().to_string();
+    assert!(
+        err.contains("camera:reference") && err.contains("camera:fast"),
+        "{err}"
+    );
 }
 
 #[test]
