@@ -659,7 +659,8 @@ impl Clothoid {
             s += ds.clamp(-lim, lim);
             // Newton converges quadratically: after a step of 1e-7 (scaled)
             // the foot is within about κ·1e-14 m, so that step is the last
-            // (a verifying iteration cost a quarter of the tracker's time).
+            // (dropping the verifying iteration took a sixth off a tracked
+            // frame in criterion).
             if ds.abs() <= 1e-7 * scale {
                 let c = self.eval(s);
                 let n = c.normal();

@@ -25,8 +25,11 @@ const RING: usize = MAX_DELAY_STEPS + 2;
 /// Slots of the stage cache: `STAGE_SETS` sets of `STAGE_WAYS` (set
 /// associative, first in first out within a set). A step looks up about
 /// `N + 5` keys; direct-mapped, 64 slots lost a third of them to collisions
-/// every step on a curving road (a matrix exponential each); 4 ways bring
-/// that to about 1 % for the same working set.
+/// every step on a curving road (a matrix exponential each); with 4 ways a
+/// key is evicted only when 4 others of the step share its set (about 1 %
+/// for ~35 random keys in 32 sets, a Poisson estimate; measured on the 1:10
+/// authors' track, 11.5 exponentials a step became 4.2, the new curvature
+/// cells).
 const STAGE_WAYS: usize = 4;
 const STAGE_SETS: usize = 32;
 const STAGE_CACHE: usize = STAGE_WAYS * STAGE_SETS;
