@@ -31,6 +31,7 @@
 use image::GrayImage;
 
 use crate::color::{channel_into, ColorChannel};
+use crate::contrast::{local_background_into, LocalContrast};
 use crate::{ChannelOrder, LaneError};
 
 /// Largest accepted kernel size (pixels) for the blur and the morphology.
@@ -61,6 +62,8 @@ pub struct FilterScratch {
     /// Channel planes for [`ThresholdConfig::apply_into`].
     plane_a: GrayImage,
     plane_b: GrayImage,
+    /// The intermediate of [`crate::contrast::local_background_into`].
+    pub(crate) local: GrayImage,
 }
 
 impl FilterScratch {
@@ -748,6 +751,11 @@ pub struct ThresholdConfig {
     pub open_ksize: usize,
     /// Optional second channel test, merged before the opening.
     pub second: Option<SecondChannel>,
+    /// Optional local-contrast test (markings in shadow), OR-ed with the
+    /// main threshold before the second channel is merged
+    /// ([`crate::contrast`]). `None` in files saved without it.
+    #[serde(default)]
+    pub local: Option<LocalContrast>,
 }
 
 impl Default for ThresholdConfig {
@@ -768,6 +776,7 @@ impl ThresholdConfig {
             threshold: 30,
             open_ksize: 5,
             second: None,
+            local: None,
         }
     }
 
@@ -804,6 +813,7 @@ impl ThresholdConfig {
                 threshold: 200,
                 combine: Combine::Or,
             }),
+            local: None,
         }
     }
 
@@ -816,6 +826,9 @@ impl ThresholdConfig {
                 "ThresholdConfig.blur_sigma must be finite, got {}",
                 self.blur_sigma
             )));
+        }
+        if let Some(lc) = &self.local {
+            lc.validate()?;
         }
         Ok(())
     }
@@ -867,7 +880,23 @@ impl ThresholdConfig {
         // Main test: channel -> blur -> threshold into `b`.
         channel_into(img, order, self.channel, a)?;
         gaussian_blur_into(a, self.blur_ksize, self.blur_sigma, scratch, b)?;
-        threshold_binary_mut(b, self.threshold);
+        match self.local {
+            None => threshold_binary_mut(b, self.threshold),
+            Some(lc) => {
+                // The background into `out` (free until the second channel).
+                local_background_into(a, b, self.blur_ksize, lc.ksize, scratch, out)?;
+                let t = self.threshold;
+                let bb: &mut [u8] = b;
+                let it = bb.iter_mut().zip(out.as_raw().iter().zip(a.as_raw()));
+                for (m, (&bg, &raw)) in it {
+                    *m = if *m > t || lc.passes(*m, raw, bg) {
+                        255
+                    } else {
+                        0
+                    };
+                }
+            }
+        }
         if let Some(sec) = self.second {
             channel_into(img, order, sec.channel, a)?;
             gaussian_blur_into(a, self.blur_ksize, self.blur_sigma, scratch, out)?;

@@ -24,6 +24,7 @@ use std::ops::Deref;
 use image::{GrayImage, ImageBuffer, Rgb, RgbImage};
 
 use crate::color::{channel_pixel, channel_slice, hls_ls_slice, ColorChannel};
+use crate::contrast::local_background_into;
 use crate::filter::{gaussian_blur_into, open_into, Combine, FilterScratch, ThresholdConfig};
 use crate::warp::RemapTable;
 use crate::{ChannelOrder, LaneError};
@@ -166,6 +167,8 @@ pub(crate) struct Fused {
     blurred: [GrayImage; 2],
     /// The thresholded mask before the opening.
     pre: GrayImage,
+    /// The local-contrast background (when the threshold has one).
+    background: GrayImage,
     border: BorderRuns,
 }
 
@@ -177,6 +180,7 @@ impl Fused {
             planes: [g(), g()],
             blurred: [g(), g()],
             pre: g(),
+            background: g(),
             border: BorderRuns::new(valid),
         }
     }
@@ -242,24 +246,44 @@ impl Fused {
         let [ba, bb] = &mut self.blurred;
         let main = if keep_intensity { intensity } else { ba };
         gaussian_blur_into(&self.planes[0], th.blur_ksize, th.blur_sigma, scratch, main)?;
+        if let Some(lc) = th.local {
+            let bg = &mut self.background;
+            local_background_into(&self.planes[0], main, th.blur_ksize, lc.ksize, scratch, bg)?;
+        }
         let pre: &mut [u8] = &mut self.pre;
-        match second {
-            None => {
+        match (second, th.local) {
+            (None, None) => {
                 for (p, &a) in pre.iter_mut().zip(main.as_raw()) {
                     *p = if a > th.threshold { 255 } else { 0 };
                 }
             }
-            Some(sec) => {
+            (None, Some(lc)) => {
+                let (raw, bg) = (self.planes[0].as_raw(), self.background.as_raw());
+                let it = pre
+                    .iter_mut()
+                    .zip(main.as_raw().iter().zip(raw.iter().zip(bg)));
+                let t = th.threshold;
+                it.for_each(|(p, (&a, (&r, &b)))| {
+                    *p = if a > t || lc.passes(a, r, b) { 255 } else { 0 }
+                });
+            }
+            (Some(sec), local) => {
                 gaussian_blur_into(&self.planes[1], th.blur_ksize, th.blur_sigma, scratch, bb)?;
                 let (t1, t2) = (th.threshold, sec.threshold);
-                let it = pre.iter_mut().zip(main.as_raw().iter().zip(bb.as_raw()));
+                let (raw, bg) = (self.planes[0].as_raw(), self.background.as_raw());
+                let main_test =
+                    |i: usize, a: u8| a > t1 || local.is_some_and(|lc| lc.passes(a, raw[i], bg[i]));
+                let it = pre
+                    .iter_mut()
+                    .zip(main.as_raw().iter().zip(bb.as_raw()))
+                    .enumerate();
                 match sec.combine {
-                    Combine::Or => {
-                        it.for_each(|(p, (&a, &b))| *p = if a > t1 || b > t2 { 255 } else { 0 })
-                    }
-                    Combine::And => {
-                        it.for_each(|(p, (&a, &b))| *p = if a > t1 && b > t2 { 255 } else { 0 })
-                    }
+                    Combine::Or => it.for_each(|(i, (p, (&a, &b)))| {
+                        *p = if main_test(i, a) || b > t2 { 255 } else { 0 }
+                    }),
+                    Combine::And => it.for_each(|(i, (p, (&a, &b)))| {
+                        *p = if main_test(i, a) && b > t2 { 255 } else { 0 }
+                    }),
                 }
             }
         }

@@ -35,6 +35,7 @@ pub mod arc;
 pub mod calib;
 pub mod camera;
 pub mod color;
+pub mod contrast;
 mod error;
 pub mod filter;
 mod fused;

@@ -38,6 +38,7 @@ use std::ops::Deref;
 use image::{GrayImage, ImageBuffer, Rgb, RgbImage};
 
 use crate::color::{channel_into, ColorChannel};
+use crate::contrast::LocalContrast;
 use crate::filter::{gaussian_blur_into, FilterScratch, ThresholdConfig};
 use crate::fused::{suppress_border_runs, Fused};
 use crate::geometry::{perspective_transform, BirdsEyeGrid};
@@ -135,8 +136,10 @@ impl PipelineConfig {
     /// each) with slope prediction
     /// ([`TrackerConfig::window_slope_prediction`]) follow the inner line of
     /// an R = 2 m bend (1.6 m radius, up to ~1.3 px sideways per row).
-    /// Binarization: grey > 140 (white paint on grey-80 asphalt), 5x5 blur,
-    /// 3x3 opening. Lines are fitted with degree 2 (the polynomial fields);
+    /// Binarization: grey > 140 (white paint on grey-80 asphalt) OR the
+    /// local-contrast test ([`crate::contrast::LocalContrast::default`]:
+    /// paint at least twice as bright as the 15x15 opening around it, for
+    /// markings in shadow), 5x5 blur, 3x3 opening. Lines are fitted with degree 2 (the polynomial fields);
     /// the scalars come from the concentric arc fit, weighted by the blurred
     /// grey level above 140; tracker widths 0.5..1.2 m.
     pub fn synthetic_f1tenth() -> Self {
@@ -170,6 +173,8 @@ impl PipelineConfig {
                 threshold: 140,
                 open_ksize: 3,
                 second: None,
+                // Markings in shadow: a white top-hat, ratio 2 (crate::contrast).
+                local: Some(LocalContrast::default()),
             },
             windows: WindowConfig {
                 n_windows: 12,

@@ -145,6 +145,17 @@ fn fused_path_equals_the_staged_reference() {
         .into_iter()
         .map(|(n, c, f, s, _)| (n.to_string(), c, f, s))
         .collect();
+    // The local-contrast test beside a second channel (the photo presets
+    // have none of their own).
+    let with_local: Vec<_> = cases
+        .iter()
+        .map(|(n, c, f, s)| {
+            let mut c = c.clone();
+            c.threshold.local = Some(lanekit::contrast::LocalContrast::default());
+            (format!("{n} +local"), c, f.clone(), *s)
+        })
+        .collect();
+    cases.extend(with_local);
     cases.extend(synthetic_cases());
     let mut frames_checked = 0;
     for (name, cfg, frames, speed) in cases {

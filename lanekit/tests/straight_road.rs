@@ -171,6 +171,7 @@ fn synthetic_camera_mount_is_recovered() {
                 threshold: 140,
                 open_ksize: 3,
                 second: None,
+                local: None,
             },
             ..StraightRoadOptions::default()
         };
