@@ -47,6 +47,10 @@ pub struct RowHit {
     /// to three run widths beside it), grey levels; NaN without an
     /// intensity image or flanks inside the image.
     pub contrast: f64,
+    /// [`RowHit::contrast`] over the flanks' mean intensity (at least 1
+    /// grey level): a shadow scales paint and asphalt alike, so this ratio
+    /// survives it; NaN where `contrast` is.
+    pub relative_contrast: f64,
 }
 
 /// The rows of one line in one frame.
@@ -141,12 +145,23 @@ impl LineRows {
     /// Median [`RowHit::contrast`] of the inlier hits that have one (grey
     /// levels; NaN when none has). Uses `scratch` (cleared).
     pub fn median_contrast(&self, scratch: &mut Vec<f64>) -> f64 {
+        self.median_of(|h| h.contrast, scratch)
+    }
+
+    /// Median [`RowHit::relative_contrast`] of the inlier hits that have
+    /// one (NaN when none has). Uses `scratch` (cleared).
+    pub fn median_relative_contrast(&self, scratch: &mut Vec<f64>) -> f64 {
+        self.median_of(|h| h.relative_contrast, scratch)
+    }
+
+    fn median_of(&self, f: impl Fn(&RowHit) -> f64, scratch: &mut Vec<f64>) -> f64 {
         scratch.clear();
         scratch.extend(
             self.hits
                 .iter()
-                .filter(|h| h.inlier && h.contrast.is_finite())
-                .map(|h| h.contrast),
+                .filter(|h| h.inlier)
+                .map(f)
+                .filter(|c| c.is_finite()),
         );
         if scratch.is_empty() {
             return f64::NAN;
@@ -461,7 +476,7 @@ fn scan_row(
         su += wt * uu as f64;
     }
     out.core_pixels += b - a;
-    let contrast = match c.intensity {
+    let (contrast, relative_contrast) = match c.intensity {
         Some((img, _)) if img.width() == w => {
             let irow = &img.as_raw()[v as usize * w as usize..(v as usize + 1) * w as usize];
             let core = irow[a..b].iter().map(|&p| f64::from(p)).sum::<f64>() / (b - a) as f64;
@@ -478,12 +493,13 @@ fn scan_row(
                 fn_ += 1;
             }
             if fn_ > 0 {
-                core - fs / fn_ as f64
+                let flank = fs / fn_ as f64;
+                (core - flank, (core - flank) / flank.max(1.0))
             } else {
-                f64::NAN
+                (f64::NAN, f64::NAN)
             }
         }
-        _ => f64::NAN,
+        _ => (f64::NAN, f64::NAN),
     };
     out.hits.push(RowHit {
         v,
@@ -496,5 +512,6 @@ fn scan_row(
         residual: 0.0,
         inlier: true,
         contrast,
+        relative_contrast,
     });
 }

@@ -69,6 +69,12 @@ const SINGLE_SEGMENT_FRACTION: f64 = 0.6;
 /// blurred threshold channel (grey levels).
 const MIN_CONTRAST: f64 = 50.0;
 
+/// Least median relative contrast ([`super::measure::RowHit::relative_contrast`])
+/// that passes a line whose absolute contrast is below [`MIN_CONTRAST`]:
+/// 0.6 is those 50 grey levels over the synthetic presets' grey-80 asphalt,
+/// so a shadow that darkens paint and asphalt alike keeps the line.
+const MIN_RELATIVE_CONTRAST: f64 = 0.6;
+
 /// Least fraction of the rows a line crosses in the search region that
 /// must be inliers for a lane to be acquired (a 25 %-duty dashed line
 /// passes, scattered salt-and-pepper blobs do not).
@@ -551,10 +557,13 @@ impl Tracker {
                 .max(2 * self.rows[k].hits.len() / 5);
         let mut scratch = std::mem::take(&mut self.scratch);
         let contrast = self.rows[k].median_contrast(&mut scratch);
+        let relative = self.rows[k].median_relative_contrast(&mut scratch);
         self.scratch = scratch;
         // Paint is brighter than what lies beside it; noise is not (checked
-        // where the threshold channel's intensity is known).
-        let contrast_ok = contrast.is_nan() || contrast >= MIN_CONTRAST;
+        // where the threshold channel's intensity is known). In a shadow the
+        // difference shrinks with the light, the ratio does not.
+        let contrast_ok =
+            contrast.is_nan() || contrast >= MIN_CONTRAST || relative >= MIN_RELATIVE_CONTRAST;
         let m_per_row = frame.collect.map.dx_per_row;
         let segments = self.rows[k].segment_fraction(
             MIN_SEGMENT_LANE_WIDTHS * self.cfg.lane_width_nominal,
