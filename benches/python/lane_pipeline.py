@@ -18,8 +18,9 @@ Two frame sets, each with its own preset; both sides run the same chain:
   `lanempc.lane.SynthCamera` (lanekit::synth; straight road and curves of
   R = 4 and 10 m both ways, several poses, sensor noise on half of them),
   `PipelineConfig.synthetic_f1tenth()`: metric bird's-eye 200x220 (0.4-2.6 m
-  ahead, +-1 m, 100 px/m), grey, 5x5 blur, grey > 140, 3x3 opening,
-  histogram, 12 sliding windows, 2nd-order fits.
+  ahead, +-1 m, 100 px/m), grey, 5x5 blur, grey > 140 OR the local-contrast
+  test (lanekit::contrast: a 15x15 opening as the background, ratio 2, 20
+  grey levels), 3x3 opening, histogram, 12 sliding windows, 2nd-order fits.
 
 - OpenCV side (`cv2.setNumThreads(1)`): the geometric stages composed ONCE
   into float32 maps (`cv2.remap`, INTER_LINEAR), then `cv2.cvtColor`,
@@ -118,12 +119,14 @@ class OpenCvChain:
         open_k: int,
         windows: tuple[int, int, int],
         hist_fraction: float,
+        local: tuple[int, float, int] | None = None,
     ) -> None:
         self.mx, self.my = maps
         self.channels = channels  # (cvtColor code or -1 for grey, plane index, threshold)
         self.kernel = np.ones((open_k, open_k), np.uint8)
         self.n_win, self.margin, self.minpix = windows
         self.hist_fraction = hist_fraction
+        self.local = local  # (ksize, ratio, min_contrast) of the local-contrast test, or None
 
     def process(self, frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
         bev = cv2.remap(frame, self.mx, self.my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
@@ -133,7 +136,10 @@ class OpenCvChain:
             if code not in conv:
                 conv[code] = cv2.cvtColor(bev, code)
             c = conv[code] if plane < 0 else conv[code][:, :, plane]
-            b = cv2.threshold(cv2.GaussianBlur(c, (5, 5), 0), thresh, 255, cv2.THRESH_BINARY)[1]
+            bl = cv2.GaussianBlur(c, (5, 5), 0)
+            b = cv2.threshold(bl, thresh, 255, cv2.THRESH_BINARY)[1]
+            if self.local is not None:
+                b = cv2.bitwise_or(b, self.local_contrast(c, bl))
             m = b if m is None else cv2.bitwise_or(m, b)
         binary = cv2.morphologyEx(m, cv2.MORPH_OPEN, self.kernel)
         h, w = binary.shape
@@ -154,6 +160,22 @@ class OpenCvChain:
             idx_all = np.concatenate(idx)
             fits.append(np.polyfit(ys[idx_all], xs[idx_all], 2) if len(idx_all) > 3 else None)
         return fits[0], fits[1]
+
+
+    def local_contrast(self, raw: np.ndarray, bl: np.ndarray) -> np.ndarray:
+        """lanekit::contrast: marked where the blurred and raw values are at least
+        `ratio` times and `min_contrast` above the k x k opening of the blur (pixels
+        near a raw 0, outside the view, count as 255)."""
+        k, ratio, minc = self.local  # type: ignore[misc]
+        near0 = cv2.dilate((raw == 0).astype(np.uint8), np.ones((5, 5), np.uint8))
+        bg = cv2.morphologyEx(np.where(near0 > 0, np.uint8(255), bl), cv2.MORPH_OPEN,
+                              np.ones((k, k), np.uint8)).astype(np.int16)
+
+        def out(v: np.ndarray) -> np.ndarray:
+            v = v.astype(np.int16)
+            return (v > bg) & (v >= bg + minc) & (v >= ratio * bg)
+
+        return (out(bl) & out(raw)).astype(np.uint8) * 255
 
 
 def median_ms(f: Callable[[np.ndarray], Any], frames: list[np.ndarray], repeats: int) -> tuple[float, float]:
@@ -216,7 +238,8 @@ def synthetic_set(model: str) -> tuple["lane.LanePipeline", OpenCvChain, list[np
     cfg = lane.PipelineConfig.synthetic_f1tenth()
     cfg.lane_model = model
     pipe = lane.LanePipeline(cfg)
-    cvc = OpenCvChain(mount_maps(pipe, synth), [(cv2.COLOR_BGR2GRAY, -1, 140)], 3, (12, 12, 15), 0.4)
+    cvc = OpenCvChain(mount_maps(pipe, synth), [(cv2.COLOR_BGR2GRAY, -1, 140)], 3, (12, 12, 15), 0.4,
+                      local=cfg.local_contrast)
     return pipe, cvc, frames, 1.0
 
 

@@ -10,6 +10,7 @@
 
 use lanekit::camera::{CameraIntrinsics, CameraModel, Distortion};
 use lanekit::color::{self, ColorChannel};
+use lanekit::contrast::LocalContrast;
 use lanekit::filter::{self, Combine, SecondChannel};
 use lanekit::geometry::{perspective_transform, BirdsEyeGrid};
 use lanekit::pipeline::{self, PipelineConfig};
@@ -1026,6 +1027,7 @@ impl PyPipelineConfig {
             "rotate_deg" => self.set_rotate_deg(v),
             "channel" => self.set_channel(v),
             "second_channel" => self.set_second_channel(v),
+            "local_contrast" => self.set_local_contrast(v),
             "blur_ksize" => self.set_blur_ksize(v),
             "blur_sigma" => self.set_blur_sigma(v),
             "threshold" => self.set_threshold(v),
@@ -1421,6 +1423,45 @@ impl PyPipelineConfig {
         Ok(())
     }
 
+    /// Optional local-contrast test `(ksize, ratio, min_contrast)`, OR-ed
+    /// with the threshold, or None: a pixel is also marked when its blurred
+    /// and unblurred values are at least `ratio` times, and `min_contrast`
+    /// grey levels above, the `ksize` x `ksize` opening of the blurred
+    /// channel (a white top-hat: markings in shadow; lanekit::contrast).
+    /// The synthetic presets use (15, 2.0, 20).
+    #[getter]
+    fn local_contrast(&self) -> Option<(usize, f64, u8)> {
+        self.inner
+            .threshold
+            .local
+            .map(|l| (l.ksize, l.ratio, l.min_contrast))
+    }
+    #[setter]
+    fn set_local_contrast(&mut self, v: &Bound<'_, PyAny>) -> PyResult<()> {
+        if v.is_none() {
+            self.inner.threshold.local = None;
+            return Ok(());
+        }
+        let (k, ratio, c): (i64, f64, i64) = ext(
+            v,
+            "local_contrast",
+            "None or a (ksize, ratio, min_contrast) tuple",
+        )?;
+        if !(0..=255).contains(&c) {
+            return Err(err(format!(
+                "local_contrast min_contrast must be within 0..=255, got {c}"
+            )));
+        }
+        let lc = LocalContrast {
+            ksize: usize::try_from(k).unwrap_or(0),
+            ratio,
+            min_contrast: c as u8,
+        };
+        lc.validate().map_err(lane_err)?;
+        self.inner.threshold.local = Some(lc);
+        Ok(())
+    }
+
     /// Gaussian blur kernel size (odd, 1 = none), px.
     #[getter]
     fn blur_ksize(&self) -> usize {
@@ -1811,6 +1852,7 @@ const FIELDS: &[&str] = &[
     "rotate_deg",
     "channel",
     "second_channel",
+    "local_contrast",
     "blur_ksize",
     "blur_sigma",
     "threshold",

@@ -426,6 +426,57 @@ def test_pipeline_on_synthetic_frames_against_the_renderer_truth() -> None:
         assert abs(est.lane_width - 0.8) < 0.1
 
 
+def cv_local_contrast(raw: np.ndarray, bl: np.ndarray, blur_k: int, k: int, ratio: float,
+                      min_contrast: int) -> np.ndarray:
+    """The local-contrast test (lanekit::contrast) from OpenCV primitives: the
+    k x k opening of the blurred channel, pixels within blur_k // 2 of a raw 0
+    counted as 255; marked where both the blurred and the raw value are at
+    least ``ratio`` times and ``min_contrast`` levels above it."""
+    near_zero = cv2.dilate((raw == 0).astype(np.uint8), np.ones((blur_k, blur_k), np.uint8))
+    bg = cv2.morphologyEx(np.where(near_zero > 0, 255, bl).astype(np.uint8), cv2.MORPH_OPEN,
+                          np.ones((k, k), np.uint8)).astype(np.int32)
+
+    def out(v: np.ndarray) -> np.ndarray:
+        v = v.astype(np.int32)
+        return (v > bg) & (v >= bg + min_contrast) & (v.astype(np.float64) >= ratio * bg)
+
+    return out(bl) & out(raw)
+
+
+def test_local_contrast_finds_shadowed_lines_as_opencv_does() -> None:
+    """Issue 13 (shadows): the synthetic preset's binarization is grey > 140 OR
+    the local-contrast test, then the 3x3 opening, equal to the same chain
+    built from OpenCV; under a 0.45 shadow (applied to the frame here) the
+    global threshold alone marks almost nothing and the pipeline still finds
+    the lane."""
+    cfg = lane.PipelineConfig.synthetic_f1tenth()
+    assert cfg.local_contrast == (15, 2.0, 20)
+    cam = lane.SynthCamera(lane.SynthConfig.f1tenth_default())
+    truth = cam.lane_truth(0.0, 0.05, 0.02)
+    frame = cam.render(0.0, 0.05, 0.02)
+    shadowed = (frame.astype(np.float64) * 0.45).round().astype(np.uint8)
+    for img in (frame, shadowed):
+        p = lane.LanePipeline(cfg)
+        est = p.process(img, 0.0)
+        gray = cv2.cvtColor(p.birds_eye, cv2.COLOR_BGR2GRAY)
+        bl = cv2.GaussianBlur(gray, (5, 5), 0)
+        m = (bl > 140) | cv_local_contrast(gray, bl, 5, 15, 2.0, 20)
+        m = cv2.morphologyEx(m.astype(np.uint8) * 255, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+        assert np.array_equal(p.binarize(p.birds_eye), m)
+        assert est.status == "ok" and abs(est.offset - truth["lateral_offset"]) < 0.01, est
+    # Without the test the shadowed lines are lost to the threshold.
+    cfg.local_contrast = None
+    p = lane.LanePipeline(cfg)
+    p.process(shadowed, 0.0)
+    assert np.count_nonzero(p.binarize(p.birds_eye)) < 0.1 * np.count_nonzero(m)
+    cfg.local_contrast = (21, 1.8, 10)
+    assert cfg.local_contrast == (21, 1.8, 10) and cfg.to_dict()["local_contrast"] == (21, 1.8, 10)
+    for bad in [(4, 2.0, 20), (15, 0.5, 20), (15, float("nan"), 20), (15, 2.0, 300), (15, 2.0)]:
+        with pytest.raises(LanempcError):
+            cfg.local_contrast = bad
+    assert cfg.local_contrast == (21, 1.8, 10)
+
+
 def test_the_filter_config_is_settable_and_reaches_the_tracker() -> None:
     """``PipelineConfig.filter`` reads and sets the lane filter's fields: a
     lost bound no estimate can meet loses the lane under the filter, and does
