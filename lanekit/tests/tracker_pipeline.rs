@@ -378,3 +378,61 @@ fn noise_after_a_tracked_lane_is_never_a_lane() {
     }
     println!("noise after tracking (ok, one_side, predicted, lost): {statuses:?}");
 }
+
+#[test]
+fn lines_stay_measured_while_a_zebra_or_a_crossing_road_is_in_view() {
+    // Issue 13: a zebra's stripes run along the road, side by side across
+    // the lane, and look like lane lines in the bird's-eye view; a crossing
+    // road's lines run across it. Their rows (paint over more than 30 % of
+    // the lane's interior) are skipped, so the lines' other rows still
+    // measure them: no frame falls back to the prediction while the car
+    // approaches and crosses (before, 0.9 s of prediction and a safe stop
+    // on a generated road with a zebra), and the estimate stays on truth.
+    use lanekit::synth::{Crossing, CrossingKind, RoadAppearance};
+    let style = RoadStyle::f1tenth();
+    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], &[(14.0, 0.0, 0.0)], 0.01);
+    for kind in [CrossingKind::Zebra, CrossingKind::Road] {
+        let crossing = Crossing {
+            s: 6.0,
+            kind,
+            width: None,
+            angle: if kind == CrossingKind::Road { 0.3 } else { 0.0 },
+            extent: None,
+            line: None,
+            stripes: None,
+            gap: None,
+        };
+        let appearance = RoadAppearance {
+            crossings: vec![crossing],
+            ..RoadAppearance::default()
+        };
+        let road = Road::from_path(&pts, &style)
+            .unwrap()
+            .with_appearance(appearance)
+            .unwrap();
+        let (mut cam, mut pipe) = f1tenth_camera(&road);
+        let v = 1.5 / 30.0;
+        let poses: Vec<[f64; 3]> = (0..120)
+            .map(|i| pose_on(&pts, &hd, 0.01, 2.0 + i as f64 * v, 0.03, 0.0))
+            .collect();
+        let run = drive_poses(&mut cam, &mut pipe, &road, &poses, 1.0 / 30.0, true);
+        let mut predicted = 0;
+        for (i, (est, (ey, epsi))) in run.iter().enumerate() {
+            let ctx = format!("{kind:?} frame {i}");
+            assert_ne!(est.status, LaneStatus::Lost, "{ctx}: {est:?}");
+            predicted += usize::from(est.status == LaneStatus::Predicted);
+            assert!(ey.abs() < 0.02, "{ctx}: offset error {ey}");
+            assert!(
+                epsi.abs() < 1.5f64.to_radians(),
+                "{ctx}: heading error {epsi}"
+            );
+        }
+        // A road crossing interrupts our lines over its width, so a few
+        // frames there may be predicted; a zebra leaves them whole.
+        let allowed = if kind == CrossingKind::Zebra { 0 } else { 10 };
+        assert!(
+            predicted <= allowed,
+            "{kind:?}: {predicted} predicted frames"
+        );
+    }
+}

@@ -67,6 +67,9 @@ pub struct LineRows {
     pub rows_crossed: usize,
     /// Rows skipped because the nearest run was wider than a painted line.
     pub rows_wide: usize,
+    /// Rows skipped as a crossing's ([`crossing_rows`]): not counted in
+    /// `rows_crossed`, and their clutter not counted either.
+    pub rows_skipped: usize,
     /// Scratch: rows already crossed (each row is used once).
     row_used: Vec<bool>,
 }
@@ -79,6 +82,7 @@ impl LineRows {
         self.clutter_pixels = 0;
         self.rows_crossed = 0;
         self.rows_wide = 0;
+        self.rows_skipped = 0;
     }
 
     /// Clutter pixels per kept pixel (∞ when nothing was kept).
@@ -339,6 +343,7 @@ pub fn collect_line(
     curve: &Clothoid,
     side: f64,
     half_band_m: impl Fn(f64) -> f64,
+    skip: &[bool],
     out: &mut LineRows,
 ) {
     out.clear();
@@ -346,13 +351,53 @@ pub fn collect_line(
     if w == 0 || h == 0 {
         return;
     }
-    out.row_used.clear();
-    out.row_used.resize(h as usize, false);
-    let d = 0.5 * side * curve.state().width;
     let map = c.map;
     let raw = c.binary.as_raw();
     let px_m = map.dy_per_col.abs();
-    let row_top = c.row_top.min(h - 1);
+    let d = 0.5 * side * curve.state().width;
+    let mut used = std::mem::take(&mut out.row_used);
+    for_each_row(c, curve, d, &mut used, |v, y, s, phi| {
+        if skip.get(v as usize).copied().unwrap_or(false) {
+            out.rows_skipped += 1;
+            return;
+        }
+        let col = map.y_to_col(y);
+        let seen = match c.valid {
+            Some(m) if col >= 0.0 && col < f64::from(w) && m.width() == w => {
+                m.as_raw()[v as usize * w as usize + col as usize] != 0
+            }
+            Some(_) => false,
+            None => true,
+        };
+        if seen {
+            out.rows_crossed += 1;
+        }
+        let x = map.row_to_x(f64::from(v));
+        let cos_phi = phi.cos().abs().max(0.05);
+        let half_px = half_band_m(x) / px_m / cos_phi;
+        scan_row(c, raw, w, v, col, half_px, s, cos_phi, out);
+    });
+    out.row_used = used;
+}
+
+/// Calls `f(v, y, s, phi)` once for each bird's-eye row from `row_top` that
+/// the curve offset by `d` (m, left +) from the centre line `curve` crosses,
+/// in order of arc length, at its first crossing (linear interpolation
+/// between the cached samples): `y` the crossing's lateral position (m),
+/// `s` its arc length on the centre line (m), `phi` the line's direction.
+/// `used` is scratch (one flag a row).
+fn for_each_row(
+    c: &Collect<'_>,
+    curve: &Clothoid,
+    d: f64,
+    used: &mut Vec<bool>,
+    mut f: impl FnMut(u32, f64, f64, f64),
+) {
+    let h = c.binary.height();
+    used.clear();
+    used.resize(h as usize, false);
+    let map = c.map;
+    let row_top = c.row_top.min(h.saturating_sub(1));
     let samples = curve.samples();
     let line_pt = |i: usize| {
         let sm = &samples[i];
@@ -382,34 +427,81 @@ pub fn collect_line(
             } else {
                 first + step
             };
-            if !out.row_used[v as usize] {
-                out.row_used[v as usize] = true;
+            if !used[v as usize] {
+                used[v as usize] = true;
                 let t = if vb != va {
                     (f64::from(v) - va) / (vb - va)
                 } else {
                     0.5
                 };
-                let y = a[1] + t * (b[1] - a[1]);
-                let s = a[2] + t * (b[2] - a[2]);
-                let phi = a[3] + t * (b[3] - a[3]);
-                let col = map.y_to_col(y);
-                let seen = match c.valid {
-                    Some(m) if col >= 0.0 && col < f64::from(w) && m.width() == w => {
-                        m.as_raw()[v as usize * w as usize + col as usize] != 0
-                    }
-                    Some(_) => false,
-                    None => true,
-                };
-                if seen {
-                    out.rows_crossed += 1;
-                }
-                let x = map.row_to_x(f64::from(v));
-                let cos_phi = phi.cos().abs().max(0.05);
-                let half_px = half_band_m(x) / px_m / cos_phi;
-                scan_row(c, raw, w, v, map.y_to_col(y), half_px, s, cos_phi, out);
+                f(
+                    v,
+                    a[1] + t * (b[1] - a[1]),
+                    a[2] + t * (b[2] - a[2]),
+                    a[3] + t * (b[3] - a[3]),
+                );
             }
         }
     }
+}
+
+/// Fraction of a lane's interior that is marked above which a row is a
+/// crossing's (a zebra's stripes, a crossing road's lines, a stop line):
+/// a dashed centre line fills about 15 % of the interior, zebra stripes
+/// about half, noise frames about 1 %.
+pub const CROSSING_FILL: f64 = 0.3;
+
+/// Flags into `out` (one entry a row of `c.binary`, cleared first) the rows
+/// where paint fills more than [`CROSSING_FILL`] of the lane's interior:
+/// the columns within `half_m / |cos φ|` (m → px) of the centre line
+/// `curve`'s crossing of the row, where the camera sees (`c.valid`). A row
+/// with less than a quarter of that span in view is not flagged. The lines'
+/// rows in flagged rows are skipped ([`collect_line`]'s `skip`): across a
+/// crossing the nearest run in a line's band is as likely a stripe as the
+/// line, and its stripes would count as clutter against a good line.
+pub fn crossing_rows(
+    c: &Collect<'_>,
+    curve: &Clothoid,
+    half_m: f64,
+    out: &mut Vec<bool>,
+    used: &mut Vec<bool>,
+) {
+    let (w, h) = c.binary.dimensions();
+    out.clear();
+    out.resize(h as usize, false);
+    if w == 0 || h == 0 || half_m.is_nan() || half_m <= 0.0 {
+        return;
+    }
+    let map = c.map;
+    let raw = c.binary.as_raw();
+    let px_m = map.dy_per_col.abs();
+    let valid = c.valid.filter(|m| m.dimensions() == c.binary.dimensions());
+    for_each_row(c, curve, 0.0, used, |v, y, _, phi| {
+        let col = map.y_to_col(y);
+        let half = half_m / px_m / phi.cos().abs().max(0.05);
+        let lo = (col - half).round().max(0.0);
+        let hi = (col + half).round().min(f64::from(w));
+        if lo.is_nan() || hi.is_nan() || lo >= hi {
+            return;
+        }
+        let (lo, hi) = (lo as usize, hi as usize);
+        let base = v as usize * w as usize;
+        let row = &raw[base + lo..base + hi];
+        let (seen, marked) = match valid {
+            Some(m) => {
+                let vr = &m.as_raw()[base + lo..base + hi];
+                vr.iter()
+                    .zip(row)
+                    .fold((0usize, 0usize), |(s, k), (&q, &p)| {
+                        (s + usize::from(q != 0), k + usize::from(q != 0 && p != 0))
+                    })
+            }
+            None => (hi - lo, row.iter().filter(|&&p| p != 0).count()),
+        };
+        if 4 * seen >= hi - lo && seen > 0 && marked as f64 > CROSSING_FILL * seen as f64 {
+            out[v as usize] = true;
+        }
+    });
 }
 
 /// Scans row `v` for the run nearest to column `col` within `half_px`

@@ -33,7 +33,7 @@ use super::clothoid::{
     Clothoid, LaneState, StateMatrix, StateVector, CURVATURE, CURVATURE_RATE, HEADING, OFFSET,
     WIDTH,
 };
-use super::measure::{collect_line, Collect, LineRows};
+use super::measure::{collect_line, crossing_rows, Collect, LineRows};
 use super::{chi2_999, Information, LaneFilter, Motion, RowInfo};
 use crate::search::{
     LaneEstimate, LaneStatus, LaneTracker, MetricMap, Poly, PolyFitter, SearchMethod,
@@ -103,6 +103,9 @@ pub struct Tracker {
     transition: bool,
     scratch: Vec<f64>,
     valid: Option<GrayImage>,
+    /// Per bird's-eye row: a crossing's ([`measure::crossing_rows`]), and its scratch.
+    crossing: Vec<bool>,
+    crossing_used: Vec<bool>,
 }
 
 /// `+1` for the left line, `−1` for the right one.
@@ -140,6 +143,8 @@ impl Tracker {
             transition: false,
             scratch: Vec::new(),
             valid: None,
+            crossing: Vec::new(),
+            crossing_used: Vec::new(),
         })
     }
 
@@ -504,6 +509,19 @@ impl Tracker {
         let px_m = frame.collect.map.dy_per_col.abs();
         let fc = self.cfg.filter;
         let line_half = 0.5 * self.cfg.max_line_width_px * px_m;
+        // The lane's interior: the middle 60 % of its width.
+        let interior = 0.3 * self.curve.state().width;
+        let (mut crossing, mut used) = (
+            std::mem::take(&mut self.crossing),
+            std::mem::take(&mut self.crossing_used),
+        );
+        crossing_rows(
+            &frame.collect,
+            &self.curve,
+            interior,
+            &mut crossing,
+            &mut used,
+        );
         for (k, &side) in SIDES.iter().enumerate() {
             self.rows[k].clear();
             if !sides[k] {
@@ -521,8 +539,17 @@ impl Tracker {
                     }
                 }
             };
-            collect_line(&frame.collect, curve, side, half, &mut self.rows[k]);
+            collect_line(
+                &frame.collect,
+                curve,
+                side,
+                half,
+                &crossing,
+                &mut self.rows[k],
+            );
         }
+        self.crossing = crossing;
+        self.crossing_used = used;
     }
 
     /// The largest roughness of a painted line's row centroids (px):
