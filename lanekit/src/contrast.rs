@@ -106,6 +106,30 @@ impl LocalContrast {
             && v16 >= b16 + u16::from(self.min_contrast)
             && f64::from(v) >= self.ratio * f64::from(b)
     }
+
+    /// [`LocalContrast::passes`] as a table: `t[b]` is the least value
+    /// (0..=256; 256 = none) that stands out from the background `b`, so a
+    /// pixel passes iff `v >= t[b]` and `raw >= t[b]`. The per-frame loops
+    /// use it in place of the float test (the same answers, tested for
+    /// every `(v, b)`).
+    pub fn table(&self) -> [u16; 256] {
+        let mut t = [256u16; 256];
+        for (b, slot) in t.iter_mut().enumerate() {
+            let b = b as u8;
+            if let Some(v) = (0..=255u8).find(|&v| self.stands_out(v, b)) {
+                *slot = u16::from(v);
+            }
+        }
+        t
+    }
+}
+
+/// A pixel passes the table `t` of [`LocalContrast::table`]: blurred `v`,
+/// unblurred `raw`, background `b`.
+#[inline]
+pub(crate) fn passes_table(t: &[u16; 256], v: u8, raw: u8, b: u8) -> bool {
+    let m = t[usize::from(b)];
+    u16::from(v) >= m && u16::from(raw) >= m
 }
 
 /// The background of the test into `out` (see the [module docs](self)):
@@ -180,6 +204,41 @@ mod tests {
         assert!(lc.passes(32, 32, 12));
         assert!(!lc.passes(0, 0, 0));
         assert!(!lc.passes(255, 255, 255));
+    }
+
+    #[test]
+    fn the_table_gives_the_same_answers_for_every_value_and_background() {
+        for lc in [
+            LocalContrast::default(),
+            LocalContrast {
+                ratio: 1.0,
+                min_contrast: 0,
+                ..LocalContrast::default()
+            },
+            LocalContrast {
+                ratio: 1.37,
+                min_contrast: 3,
+                ..LocalContrast::default()
+            },
+            LocalContrast {
+                ratio: 7.5,
+                min_contrast: 255,
+                ..LocalContrast::default()
+            },
+        ] {
+            let t = lc.table();
+            for b in 0..=255u8 {
+                for v in 0..=255u8 {
+                    for raw in [0, v / 2, v, 255] {
+                        assert_eq!(
+                            passes_table(&t, v, raw, b),
+                            lc.passes(v, raw, b),
+                            "{lc:?} {v} {raw} {b}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -31,7 +31,7 @@
 use image::GrayImage;
 
 use crate::color::{channel_into, ColorChannel};
-use crate::contrast::{local_background_into, LocalContrast};
+use crate::contrast::{local_background_into, passes_table, LocalContrast};
 use crate::{ChannelOrder, LaneError};
 
 /// Largest accepted kernel size (pixels) for the blur and the morphology.
@@ -887,9 +887,10 @@ impl ThresholdConfig {
                 local_background_into(a, b, self.blur_ksize, lc.ksize, scratch, out)?;
                 let t = self.threshold;
                 let bb: &mut [u8] = b;
+                let lt = lc.table();
                 let it = bb.iter_mut().zip(out.as_raw().iter().zip(a.as_raw()));
                 for (m, (&bg, &raw)) in it {
-                    *m = if *m > t || lc.passes(*m, raw, bg) {
+                    *m = if *m > t || passes_table(&lt, *m, raw, bg) {
                         255
                     } else {
                         0

@@ -24,7 +24,7 @@ use std::ops::Deref;
 use image::{GrayImage, ImageBuffer, Rgb, RgbImage};
 
 use crate::color::{channel_pixel, channel_slice, hls_ls_slice, ColorChannel};
-use crate::contrast::local_background_into;
+use crate::contrast::{local_background_into, passes_table};
 use crate::filter::{gaussian_blur_into, open_into, Combine, FilterScratch, ThresholdConfig};
 use crate::warp::RemapTable;
 use crate::{ChannelOrder, LaneError};
@@ -262,17 +262,26 @@ impl Fused {
                 let it = pre
                     .iter_mut()
                     .zip(main.as_raw().iter().zip(raw.iter().zip(bg)));
-                let t = th.threshold;
+                let (t, lt) = (th.threshold, lc.table());
                 it.for_each(|(p, (&a, (&r, &b)))| {
-                    *p = if a > t || lc.passes(a, r, b) { 255 } else { 0 }
+                    *p = if a > t || passes_table(&lt, a, r, b) {
+                        255
+                    } else {
+                        0
+                    }
                 });
             }
             (Some(sec), local) => {
                 gaussian_blur_into(&self.planes[1], th.blur_ksize, th.blur_sigma, scratch, bb)?;
                 let (t1, t2) = (th.threshold, sec.threshold);
                 let (raw, bg) = (self.planes[0].as_raw(), self.background.as_raw());
-                let main_test =
-                    |i: usize, a: u8| a > t1 || local.is_some_and(|lc| lc.passes(a, raw[i], bg[i]));
+                let lt = local.map(|lc| lc.table());
+                let main_test = |i: usize, a: u8| {
+                    a > t1
+                        || lt
+                            .as_ref()
+                            .is_some_and(|t| passes_table(t, a, raw[i], bg[i]))
+                };
                 let it = pre
                     .iter_mut()
                     .zip(main.as_raw().iter().zip(bb.as_raw()))
