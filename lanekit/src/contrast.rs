@@ -111,16 +111,20 @@ impl LocalContrast {
     /// (0..=256; 256 = none) that stands out from the background `b`, so a
     /// pixel passes iff `v >= t[b]` and `raw >= t[b]`. The per-frame loops
     /// use it in place of the float test (the same answers, tested for
-    /// every `(v, b)`).
+    /// every `(v, b)`). Each of the three conditions of the test is a least
+    /// value, `b + 1`, `b + min_contrast` and `⌈ratio · b⌉` (an integer `v`
+    /// is `>= x` iff it is `>= ⌈x⌉`), so an entry is their maximum.
     pub fn table(&self) -> [u16; 256] {
-        let mut t = [256u16; 256];
-        for (b, slot) in t.iter_mut().enumerate() {
-            let b = b as u8;
-            if let Some(v) = (0..=255u8).find(|&v| self.stands_out(v, b)) {
-                *slot = u16::from(v);
-            }
-        }
-        t
+        std::array::from_fn(|b| {
+            let b16 = b as u16;
+            let x = (self.ratio * b as f64).ceil();
+            // `!(x <= 255)` also catches a NaN ratio, which passes nothing.
+            let by_ratio = if x <= 255.0 { x as u16 } else { 256 };
+            (b16 + 1)
+                .max(b16 + u16::from(self.min_contrast))
+                .max(by_ratio)
+                .min(256)
+        })
     }
 }
 
@@ -223,6 +227,11 @@ mod tests {
             LocalContrast {
                 ratio: 7.5,
                 min_contrast: 255,
+                ..LocalContrast::default()
+            },
+            // Not a valid setting (passes nothing), but the table agrees.
+            LocalContrast {
+                ratio: f64::NAN,
                 ..LocalContrast::default()
             },
         ] {

@@ -901,17 +901,24 @@ impl ThresholdConfig {
         if let Some(sec) = self.second {
             channel_into(img, order, sec.channel, a)?;
             gaussian_blur_into(a, self.blur_ksize, self.blur_sigma, scratch, out)?;
-            let bb: &mut [u8] = b;
-            for (m, &s) in bb.iter_mut().zip(out.as_raw()) {
-                let second = s > sec.threshold;
-                let first = *m != 0;
-                let v = match sec.combine {
-                    Combine::Or => first || second,
-                    Combine::And => first && second,
-                };
-                *m = if v { 255 } else { 0 };
-            }
+            sec.merge_mut(b, out);
         }
         open_into(b, self.open_ksize, scratch, out)
+    }
+}
+
+impl SecondChannel {
+    /// Merges this test on the blurred second channel `blurred` into the
+    /// main test's 0/255 `mask` (same size), by [`SecondChannel::combine`].
+    pub(crate) fn merge_mut(&self, mask: &mut [u8], blurred: &[u8]) {
+        for (m, &s) in mask.iter_mut().zip(blurred) {
+            let second = s > self.threshold;
+            let first = *m != 0;
+            let v = match self.combine {
+                Combine::Or => first || second,
+                Combine::And => first && second,
+            };
+            *m = if v { 255 } else { 0 };
+        }
     }
 }

@@ -251,48 +251,44 @@ impl Fused {
             local_background_into(&self.planes[0], main, th.blur_ksize, lc.ksize, scratch, bg)?;
         }
         let pre: &mut [u8] = &mut self.pre;
+        let t1 = th.threshold;
         match (second, th.local) {
             (None, None) => {
                 for (p, &a) in pre.iter_mut().zip(main.as_raw()) {
-                    *p = if a > th.threshold { 255 } else { 0 };
+                    *p = if a > t1 { 255 } else { 0 };
                 }
             }
-            (None, Some(lc)) => {
+            (Some(sec), None) => {
+                gaussian_blur_into(&self.planes[1], th.blur_ksize, th.blur_sigma, scratch, bb)?;
+                let t2 = sec.threshold;
+                let it = pre.iter_mut().zip(main.as_raw().iter().zip(bb.as_raw()));
+                match sec.combine {
+                    Combine::Or => {
+                        it.for_each(|(p, (&a, &b))| *p = if a > t1 || b > t2 { 255 } else { 0 })
+                    }
+                    Combine::And => {
+                        it.for_each(|(p, (&a, &b))| *p = if a > t1 && b > t2 { 255 } else { 0 })
+                    }
+                }
+            }
+            (_, Some(lc)) => {
+                // The main test (threshold OR local contrast), then the
+                // second channel merged into it, as the staged stage does.
                 let (raw, bg) = (self.planes[0].as_raw(), self.background.as_raw());
                 let it = pre
                     .iter_mut()
                     .zip(main.as_raw().iter().zip(raw.iter().zip(bg)));
-                let (t, lt) = (th.threshold, lc.table());
+                let lt = lc.table();
                 it.for_each(|(p, (&a, (&r, &b)))| {
-                    *p = if a > t || passes_table(&lt, a, r, b) {
+                    *p = if a > t1 || passes_table(&lt, a, r, b) {
                         255
                     } else {
                         0
                     }
                 });
-            }
-            (Some(sec), local) => {
-                gaussian_blur_into(&self.planes[1], th.blur_ksize, th.blur_sigma, scratch, bb)?;
-                let (t1, t2) = (th.threshold, sec.threshold);
-                let (raw, bg) = (self.planes[0].as_raw(), self.background.as_raw());
-                let lt = local.map(|lc| lc.table());
-                let main_test = |i: usize, a: u8| {
-                    a > t1
-                        || lt
-                            .as_ref()
-                            .is_some_and(|t| passes_table(t, a, raw[i], bg[i]))
-                };
-                let it = pre
-                    .iter_mut()
-                    .zip(main.as_raw().iter().zip(bb.as_raw()))
-                    .enumerate();
-                match sec.combine {
-                    Combine::Or => it.for_each(|(i, (p, (&a, &b)))| {
-                        *p = if main_test(i, a) || b > t2 { 255 } else { 0 }
-                    }),
-                    Combine::And => it.for_each(|(i, (p, (&a, &b)))| {
-                        *p = if main_test(i, a) && b > t2 { 255 } else { 0 }
-                    }),
+                if let Some(sec) = second {
+                    gaussian_blur_into(&self.planes[1], th.blur_ksize, th.blur_sigma, scratch, bb)?;
+                    sec.merge_mut(pre, bb.as_raw());
                 }
             }
         }
