@@ -235,7 +235,10 @@ pub struct FilterConfig {
     /// Half width (px) of the band searched around a prediction beyond its
     /// 3σ (at least; the band grows with the covariance).
     pub gate_floor_px: f64,
-    /// Largest half width (px) of that band.
+    /// Largest half width (px) of that band. The band also stops a quarter
+    /// of the lane width (plus half a painted line) from the prediction:
+    /// markings beyond that are nearer the lane's middle than the line (a
+    /// painted centre line, the next lane).
     pub gate_max_px: f64,
     /// The lane is lost when the offset's standard deviation exceeds this, m.
     pub max_offset_std: f64,

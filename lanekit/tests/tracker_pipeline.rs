@@ -436,3 +436,66 @@ fn lines_stay_measured_while_a_zebra_or_a_crossing_road_is_in_view() {
         );
     }
 }
+
+#[test]
+fn lines_stay_measured_beside_a_painted_centre_line() {
+    // Issue 13: a road whose centre line is painted (dashes half a lane from
+    // each edge line) and whose right edge is dashed. The band searched
+    // around a predicted line grows with its uncertainty far ahead; when it
+    // reached half a lane, the centre dashes were taken for the right line
+    // in its gaps and counted as clutter against the left one, so both
+    // lines were rejected from the second frame on and the lane was only
+    // predicted, or the right one rejected (before the band stopped at a
+    // quarter lane: 121 of these 160 frames Ok, 39 one-sided, and generated
+    // roads with a centre line ended in safe stops; now 159 Ok, and the same
+    // estimates as on this road without its centre line). Straight, then
+    // into a 4 m-radius bend and out of it again, at 1.5 m/s, 3 cm left of
+    // the centre.
+    let mut style = RoadStyle::f1tenth();
+    style.center = Some(lanekit::synth::LineStyle::dashed(
+        MarkingColor::White,
+        0.5,
+        0.5,
+    ));
+    style.right = Some(lanekit::synth::LineStyle::dashed(
+        MarkingColor::White,
+        0.6,
+        0.9,
+    ));
+    let pieces = [
+        (4.0, 0.0, 0.0),
+        (1.5, 0.0, 0.25),
+        (3.0, 0.25, 0.25),
+        (1.5, 0.25, 0.0),
+        (4.0, 0.0, 0.0),
+    ];
+    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], &pieces, 0.01);
+    let road = Road::from_path(&pts, &style).unwrap();
+    let (mut cam, mut pipe) = f1tenth_camera(&road);
+    let v = 1.5 / 30.0;
+    let poses: Vec<[f64; 3]> = (0..160)
+        .map(|i| pose_on(&pts, &hd, 0.01, 1.0 + i as f64 * v, 0.03, 0.0))
+        .collect();
+    let run = drive_poses(&mut cam, &mut pipe, &road, &poses, 1.0 / 30.0, true);
+    let mut both = 0;
+    for (i, (est, (ey, epsi))) in run.iter().enumerate() {
+        let ctx = format!("frame {i}");
+        assert!(
+            matches!(est.status, LaneStatus::Ok | LaneStatus::OneSide),
+            "{ctx}: {est:?}"
+        );
+        both += usize::from(est.status == LaneStatus::Ok);
+        // The bend's entry and exit lag (by up to 2.4° and 1.5 cm, as
+        // without the centre line).
+        assert!(ey.abs() < 0.02, "{ctx}: offset error {ey}");
+        assert!(
+            epsi.abs() < 3f64.to_radians(),
+            "{ctx}: heading error {epsi}"
+        );
+    }
+    assert!(
+        both * 20 >= run.len() * 19,
+        "{both} of {} frames Ok",
+        run.len()
+    );
+}

@@ -8,7 +8,8 @@
 //! 2. **tracking**: each predicted line's rows are collected in a band of
 //!    `3σ` of its predicted position (at least
 //!    [`FilterConfig::gate_floor_px`](super::FilterConfig::gate_floor_px), at most [`FilterConfig::gate_max_px`](super::FilterConfig::gate_max_px),
-//!    plus half a painted line), so a line is the left or right one by the
+//!    plus half a painted line, and never wider than a quarter of the lane
+//!    width plus half a painted line: [`MAX_BAND_LANE_WIDTHS`]), so a line is the left or right one by the
 //!    prediction, whatever side of the image it is on; each line must pass
 //!    the plausibility checks (rows, span, roughness, clutter) and the χ²
 //!    gate; the accepted lines update the filter; none accepted: the
@@ -79,6 +80,17 @@ const MIN_RELATIVE_CONTRAST: f64 = 0.6;
 /// must be inliers for a lane to be acquired (a 25 %-duty dashed line
 /// passes, scattered salt-and-pepper blobs do not).
 const MIN_ACQUISITION_COVERAGE: f64 = 0.2;
+
+/// Largest half width of a tracked line's search band beyond half a painted
+/// line, in lane widths. A marking farther than a quarter lane from the
+/// predicted line is nearer the lane's middle than the line: a painted
+/// centre line half a lane away, the next lane's line, the other side of a
+/// loop. In a wider band such a marking was taken for the line in the rows
+/// where the line itself has a gap (between dashes, worn paint), or counted
+/// as clutter against a good line, whenever the band grew wide (far ahead,
+/// where the curvature-rate uncertainty of a possible bend entry makes the
+/// prediction's `3σ` large).
+const MAX_BAND_LANE_WIDTHS: f64 = 0.25;
 
 /// Gauss–Newton iterations of one update (at most).
 const UPDATE_ITERATIONS: usize = 4;
@@ -511,6 +523,10 @@ impl Tracker {
         let line_half = 0.5 * self.cfg.max_line_width_px * px_m;
         // The lane's interior: the middle 60 % of its width.
         let interior = 0.3 * self.curve.state().width;
+        // A marking more than a quarter lane from the predicted line is
+        // nearer the lane's middle than the line (a painted centre line, the
+        // next lane's line, the other side of a loop): the band stops there.
+        let band_max = MAX_BAND_LANE_WIDTHS * self.curve.state().width.abs() + line_half;
         let (mut crossing, mut used) = (
             std::mem::take(&mut self.crossing),
             std::mem::take(&mut self.crossing_used),
@@ -535,7 +551,9 @@ impl Tracker {
                         let c = curve.eval(s);
                         let g = curve.distance_gradient(&c, side);
                         let sd = (g.transpose() * p * g)[(0, 0)].max(0.0).sqrt();
-                        (3.0 * sd).clamp(fc.gate_floor_px * px_m, fc.gate_max_px * px_m) + line_half
+                        ((3.0 * sd).clamp(fc.gate_floor_px * px_m, fc.gate_max_px * px_m)
+                            + line_half)
+                            .min(band_max)
                     }
                 }
             };
