@@ -499,3 +499,73 @@ fn lines_stay_measured_beside_a_painted_centre_line() {
         run.len()
     );
 }
+
+#[test]
+fn a_filter_the_gates_lock_out_is_replaced_by_the_lane_found_anew() {
+    // Issue 13: two 1.4 m-radius hairpins (0.4 m clothoids, 3 m straights
+    // around them), a sparse dashed left line and a solid right one, at
+    // 1.4 m/s on the centre line. Leaving a hairpin the filter kept a wrong
+    // curvature with a small covariance, the χ² gates rejected the painted
+    // lines that would correct it, and the lane was predicted off the road:
+    // 307 of these 332 frames predicted or lost in one run, errors of
+    // metres. After three gated frames the lane is now searched anew in the
+    // frame and replaces the track.
+    let mut style = RoadStyle::f1tenth();
+    style.left = Some(lanekit::synth::LineStyle::dashed(
+        MarkingColor::White,
+        0.566,
+        1.982,
+    ));
+    style.right = Some(lanekit::synth::LineStyle::solid(MarkingColor::Yellow));
+    let k = 0.7;
+    let pieces = [
+        (3.0, 0.0, 0.0),
+        (0.4, 0.0, k),
+        (3.1, k, k),
+        (0.4, k, 0.0),
+        (3.0, 0.0, 0.0),
+        (0.4, 0.0, -k),
+        (3.1, -k, -k),
+        (0.4, -k, 0.0),
+        (3.0, 0.0, 0.0),
+    ];
+    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], &pieces, 0.01);
+    let road = Road::from_path(&pts, &style).unwrap();
+    let (mut cam, mut pipe) = f1tenth_camera(&road);
+    let (v, dt) = (1.4, 1.0 / 30.0);
+    let poses: Vec<[f64; 3]> = (0..332)
+        .map(|i| pose_on(&pts, &hd, 0.01, 1.0 + i as f64 * v * dt, 0.0, 0.0))
+        .collect();
+    // The fast renderer (the closed loop's): its frames differ from the
+    // reference renderer's in the asphalt noise, and the lock-out needs the
+    // particular wrong curvature they led to.
+    let mut img = RgbImage::new(cam.width(), cam.height());
+    let run: Vec<(LaneEstimate, f64)> = poses
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            cam.render_fast_into(*p, &mut img).unwrap();
+            let odo = if i == 0 {
+                Odometry::new(v, 0.0, dt)
+            } else {
+                odometry_between(poses[i - 1], *p, dt)
+            };
+            let est = pipe.process(&img, odo).unwrap().clone();
+            let truth = road.lane_truth(*p).unwrap();
+            (est.clone(), est.lateral_offset - truth.lateral_offset)
+        })
+        .collect();
+    let (mut blind, mut longest) = (0usize, 0usize);
+    for (i, (est, ey)) in run.iter().enumerate() {
+        if matches!(est.status, LaneStatus::Predicted | LaneStatus::Lost) {
+            blind += 1;
+            longest = longest.max(blind);
+        } else {
+            blind = 0;
+        }
+        if est.status != LaneStatus::Lost {
+            assert!(ey.abs() < 0.25, "frame {i}: offset error {ey}: {est:?}");
+        }
+    }
+    assert!(longest <= 30, "{longest} frames in a row without a line");
+}

@@ -92,6 +92,16 @@ const MIN_ACQUISITION_COVERAGE: f64 = 0.2;
 /// prediction's `3σ` large).
 const MAX_BAND_LANE_WIDTHS: f64 = 0.25;
 
+/// Consecutive tracked frames in which every plausible line (a painted
+/// line by the row checks) fails the χ² gates before the lane is searched
+/// anew in the frame, as at acquisition; a lane found there replaces the
+/// track, otherwise the track goes on (and the search is tried again next
+/// frame). A filter can become sure of a wrong curvature (after a hairpin,
+/// a curvature off by 0.02 1/m with a small standard deviation); the gates
+/// then reject the very lines that would correct it, frame after frame,
+/// and the lane is predicted into the roadside.
+const REACQUIRE_FRAMES: usize = 3;
+
 /// Gauss–Newton iterations of one update (at most).
 const UPDATE_ITERATIONS: usize = 4;
 
@@ -118,6 +128,11 @@ pub struct Tracker {
     /// Per bird's-eye row: a crossing's ([`measure::crossing_rows`]), and its scratch.
     crossing: Vec<bool>,
     crossing_used: Vec<bool>,
+    /// Whether the last `measure_and_update` found a plausible line.
+    plausible_seen: bool,
+    /// Consecutive tracked frames whose plausible lines the gates all
+    /// rejected ([`REACQUIRE_FRAMES`]).
+    gated_frames: usize,
 }
 
 /// `+1` for the left line, `−1` for the right one.
@@ -157,6 +172,8 @@ impl Tracker {
             valid: None,
             crossing: Vec::new(),
             crossing_used: Vec::new(),
+            plausible_seen: false,
+            gated_frames: 0,
         })
     }
 
@@ -178,6 +195,7 @@ impl Tracker {
     /// Forgets the track.
     pub fn reset(&mut self) {
         self.filter = None;
+        self.gated_frames = 0;
         self.detector.reset();
         self.accepted = [false; 2];
         self.method = SearchMethod::SlidingWindows;
@@ -312,6 +330,21 @@ impl Tracker {
         let acquired = if self.filter.is_none() {
             self.method = SearchMethod::SlidingWindows;
             self.acquire(&frame, intensity)
+        } else if self.gated_frames >= REACQUIRE_FRAMES {
+            // The filter has become sure of a lane its painted lines no
+            // longer fit: the lane found anew in this frame replaces it, if
+            // one is found.
+            let kept = self.filter.take();
+            let method = self.method;
+            self.method = SearchMethod::SlidingWindows;
+            let r = self.acquire(&frame, intensity);
+            if self.filter.is_none() {
+                self.filter = kept;
+                self.method = method;
+            } else {
+                self.gated_frames = 0;
+            }
+            r
         } else {
             Ok(())
         };
@@ -400,7 +433,13 @@ impl Tracker {
         let Some(mut f) = self.filter.take() else {
             return;
         };
-        self.measure_and_update(frame, &mut f, None, [true, true]);
+        if self.measure_and_update(frame, &mut f, None, [true, true]) {
+            self.gated_frames = 0;
+        } else if self.plausible_seen {
+            self.gated_frames += 1;
+        } else {
+            self.gated_frames = 0;
+        }
         self.filter = Some(f);
     }
 
@@ -441,6 +480,7 @@ impl Tracker {
         self.collect(frame, band, &wide_p, sides);
         // Plausibility (from the rows alone) and the residuals of the smooth prior.
         let mut plausible = [false; 2];
+        self.plausible_seen = false;
         // Rows are gated once, against the widest prior: every hypothesis
         // below is compared on the same rows.
         for (k, &side) in SIDES.iter().enumerate() {
@@ -448,7 +488,8 @@ impl Tracker {
             plausible[k] = self.line_plausible(k, frame, px_m, tracking);
             self.infos[k] = self.line_information(k, side, px_m, None);
         }
-        if !(plausible[0] || plausible[1]) {
+        self.plausible_seen = plausible[0] || plausible[1];
+        if !self.plausible_seen {
             return false;
         }
         let (prior_st, prior_p, ok) = if tracking {
