@@ -105,30 +105,38 @@ fn f1tenth_camera(road: &Road) -> (SynthCamera, LanePipeline) {
     (cam, pipe)
 }
 
+/// Which of the synthetic camera's renderers draws the frames.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Renderer {
+    /// [`SynthCamera::render_into`], the reference renderer.
+    Reference,
+    /// [`SynthCamera::render_fast_into`], the closed loop's.
+    Fast,
+}
+
 /// Drives `poses` (every `dt` s) through the camera and pipeline, with
-/// odometry between them or (when `odometry` is false) only the speed.
+/// the odometry between them.
 fn drive_poses(
     cam: &mut SynthCamera,
     pipe: &mut LanePipeline,
     road: &Road,
     poses: &[[f64; 3]],
     dt: f64,
-    odometry: bool,
+    renderer: Renderer,
 ) -> Vec<(LaneEstimate, (f64, f64))> {
     let mut img = RgbImage::new(cam.width(), cam.height());
     let mut out = Vec::with_capacity(poses.len());
     for (i, p) in poses.iter().enumerate() {
-        cam.render_into(*p, &mut img).unwrap();
+        match renderer {
+            Renderer::Reference => cam.render_into(*p, &mut img).unwrap(),
+            Renderer::Fast => cam.render_fast_into(*p, &mut img).unwrap(),
+        }
         let odo = if i == 0 {
             Odometry::new(0.0, 0.0, dt)
         } else {
             odometry_between(poses[i - 1], *p, dt)
         };
-        let est = if odometry {
-            pipe.process(&img, odo).unwrap().clone()
-        } else {
-            pipe.process(&img, odo.speed_mps).unwrap().clone()
-        };
+        let est = pipe.process(&img, odo).unwrap().clone();
         let truth = road.lane_truth(*p).unwrap();
         if std::env::var("LANEKIT_VERBOSE").is_ok() {
             println!(
@@ -188,7 +196,14 @@ fn hairpin() -> (Road, Vec<[f64; 3]>) {
 fn hairpin_is_tracked_with_odometry_and_no_line_goes_to_the_wrong_side() {
     let (road, poses) = hairpin();
     let (mut cam, mut pipe) = f1tenth_camera(&road);
-    let run = drive_poses(&mut cam, &mut pipe, &road, &poses, 1.0 / 30.0, true);
+    let run = drive_poses(
+        &mut cam,
+        &mut pipe,
+        &road,
+        &poses,
+        1.0 / 30.0,
+        Renderer::Reference,
+    );
     let mut worst = (0.0f64, 0.0f64);
     let mut counts = [0usize; 4];
     for (i, (est, (ey, epsi))) in run.iter().enumerate() {
@@ -262,7 +277,14 @@ fn stop_lines_and_crossings_are_not_lane_lines() {
     let poses: Vec<[f64; 3]> = (0..150)
         .map(|i| [i as f64 * v, 0.05, 0.01 * (i as f64 * 0.1).sin()])
         .collect();
-    let run = drive_poses(&mut cam, &mut pipe, &road, &poses, 1.0 / 30.0, true);
+    let run = drive_poses(
+        &mut cam,
+        &mut pipe,
+        &road,
+        &poses,
+        1.0 / 30.0,
+        Renderer::Reference,
+    );
     let mut worst = 0.0f64;
     for (i, (est, (ey, epsi))) in run.iter().enumerate() {
         assert!(
@@ -415,7 +437,14 @@ fn lines_stay_measured_while_a_zebra_or_a_crossing_road_is_in_view() {
         let poses: Vec<[f64; 3]> = (0..120)
             .map(|i| pose_on(&pts, &hd, 0.01, 2.0 + i as f64 * v, 0.03, 0.0))
             .collect();
-        let run = drive_poses(&mut cam, &mut pipe, &road, &poses, 1.0 / 30.0, true);
+        let run = drive_poses(
+            &mut cam,
+            &mut pipe,
+            &road,
+            &poses,
+            1.0 / 30.0,
+            Renderer::Reference,
+        );
         let mut predicted = 0;
         for (i, (est, (ey, epsi))) in run.iter().enumerate() {
             let ctx = format!("{kind:?} frame {i}");
@@ -476,7 +505,14 @@ fn lines_stay_measured_beside_a_painted_centre_line() {
     let poses: Vec<[f64; 3]> = (0..160)
         .map(|i| pose_on(&pts, &hd, 0.01, 1.0 + i as f64 * v, 0.03, 0.0))
         .collect();
-    let run = drive_poses(&mut cam, &mut pipe, &road, &poses, 1.0 / 30.0, true);
+    let run = drive_poses(
+        &mut cam,
+        &mut pipe,
+        &road,
+        &poses,
+        1.0 / 30.0,
+        Renderer::Reference,
+    );
     let mut both = 0;
     for (i, (est, (ey, epsi))) in run.iter().enumerate() {
         let ctx = format!("frame {i}");
@@ -539,24 +575,9 @@ fn a_filter_the_gates_lock_out_is_replaced_by_the_lane_found_anew() {
     // The fast renderer (the closed loop's): its frames differ from the
     // reference renderer's in the asphalt noise, and the lock-out needs the
     // particular wrong curvature they led to.
-    let mut img = RgbImage::new(cam.width(), cam.height());
-    let run: Vec<(LaneEstimate, f64)> = poses
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            cam.render_fast_into(*p, &mut img).unwrap();
-            let odo = if i == 0 {
-                Odometry::new(v, 0.0, dt)
-            } else {
-                odometry_between(poses[i - 1], *p, dt)
-            };
-            let est = pipe.process(&img, odo).unwrap().clone();
-            let truth = road.lane_truth(*p).unwrap();
-            (est.clone(), est.lateral_offset - truth.lateral_offset)
-        })
-        .collect();
+    let run = drive_poses(&mut cam, &mut pipe, &road, &poses, dt, Renderer::Fast);
     let (mut blind, mut longest) = (0usize, 0usize);
-    for (i, (est, ey)) in run.iter().enumerate() {
+    for (i, (est, (ey, _))) in run.iter().enumerate() {
         if matches!(est.status, LaneStatus::Predicted | LaneStatus::Lost) {
             blind += 1;
             longest = longest.max(blind);

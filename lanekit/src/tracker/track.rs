@@ -14,7 +14,12 @@
 //!    the plausibility checks (rows, span, roughness, clutter) and the χ²
 //!    gate; the accepted lines update the filter; none accepted: the
 //!    estimate is the prediction (status [`LaneStatus::Predicted`]);
-//! 3. **acquisition** (no track): the per-frame detector
+//! 3. **search anew**: after [`REACQUIRE_FRAMES`] consecutive tracked
+//!    frames in which some line passed the row checks but none was
+//!    accepted (a filter sure of a wrong curvature gates out the very lines
+//!    that would correct it), the lane is acquired anew in the frame as in
+//!    step 4; a lane found replaces the track, otherwise the track goes on;
+//! 4. **acquisition** (no track): the per-frame detector
 //!    ([`LaneTracker`], sliding windows and the concentric arc fit, a lone
 //!    line's side by the image half) proposes a lane; its lines' rows are
 //!    collected in a band of `search_margin_px`, checked for plausibility
@@ -128,8 +133,6 @@ pub struct Tracker {
     /// Per bird's-eye row: a crossing's ([`measure::crossing_rows`]), and its scratch.
     crossing: Vec<bool>,
     crossing_used: Vec<bool>,
-    /// Whether the last `measure_and_update` found a plausible line.
-    plausible_seen: bool,
     /// Consecutive tracked frames whose plausible lines the gates all
     /// rejected ([`REACQUIRE_FRAMES`]).
     gated_frames: usize,
@@ -137,6 +140,18 @@ pub struct Tracker {
 
 /// `+1` for the left line, `−1` for the right one.
 const SIDES: [f64; 2] = [1.0, -1.0];
+
+/// What one measurement of the lines did to the filter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Measured {
+    /// A line was accepted and updated the filter.
+    Updated,
+    /// Some line passed the row checks (a painted line), but none was
+    /// accepted: gated out, or its update failed the width or state checks.
+    Rejected,
+    /// No line passed the row checks.
+    NoLine,
+}
 
 /// Frame-level inputs.
 struct Frame<'a> {
@@ -172,7 +187,6 @@ impl Tracker {
             valid: None,
             crossing: Vec::new(),
             crossing_used: Vec::new(),
-            plausible_seen: false,
             gated_frames: 0,
         })
     }
@@ -417,7 +431,8 @@ impl Tracker {
         };
         let band = f64::from(self.cfg.search_margin_px) * c.map.dy_per_col.abs();
         let sides = [est.left_pixels > 0, est.right_pixels > 0];
-        if self.measure_and_update(frame, &mut f, Some(band), sides) && f.within_bounds() {
+        let m = self.measure_and_update(frame, &mut f, Some(band), sides);
+        if m == Measured::Updated && f.within_bounds() {
             self.filter = Some(f);
         } else {
             self.accepted = [false; 2];
@@ -433,12 +448,9 @@ impl Tracker {
         let Some(mut f) = self.filter.take() else {
             return;
         };
-        if self.measure_and_update(frame, &mut f, None, [true, true]) {
-            self.gated_frames = 0;
-        } else if self.plausible_seen {
-            self.gated_frames += 1;
-        } else {
-            self.gated_frames = 0;
+        match self.measure_and_update(frame, &mut f, None, [true, true]) {
+            Measured::Rejected => self.gated_frames += 1,
+            Measured::Updated | Measured::NoLine => self.gated_frames = 0,
         }
         self.filter = Some(f);
     }
@@ -455,14 +467,15 @@ impl Tracker {
     /// iterated update with the accepted ones. `band`: a fixed half band
     /// (m; acquisition, no χ² gate) or `None` (tracking: `3σ` bands, gates
     /// and the choice between the smooth and the transition hypotheses).
-    /// `sides`: which lines to look for. Returns whether a line was accepted.
+    /// `sides`: which lines to look for. Returns whether a line was
+    /// accepted, and if not, whether a plausible one was seen.
     fn measure_and_update(
         &mut self,
         frame: &Frame<'_>,
         f: &mut LaneFilter,
         band: Option<f64>,
         sides: [bool; 2],
-    ) -> bool {
+    ) -> Measured {
         let map = frame.collect.map;
         let px_m = map.dy_per_col.abs();
         let fc = self.cfg.filter;
@@ -480,7 +493,6 @@ impl Tracker {
         self.collect(frame, band, &wide_p, sides);
         // Plausibility (from the rows alone) and the residuals of the smooth prior.
         let mut plausible = [false; 2];
-        self.plausible_seen = false;
         // Rows are gated once, against the widest prior: every hypothesis
         // below is compared on the same rows.
         for (k, &side) in SIDES.iter().enumerate() {
@@ -488,14 +500,13 @@ impl Tracker {
             plausible[k] = self.line_plausible(k, frame, px_m, tracking);
             self.infos[k] = self.line_information(k, side, px_m, None);
         }
-        self.plausible_seen = plausible[0] || plausible[1];
-        if !self.plausible_seen {
-            return false;
+        if !(plausible[0] || plausible[1]) {
+            return Measured::NoLine;
         }
         let (prior_st, prior_p, ok) = if tracking {
             match self.choose_hypothesis(frame, &prior_st, &smooth_p, plausible, px_m) {
                 Some(h) => h,
-                None => return false,
+                None => return Measured::Rejected,
             }
         } else {
             let mut ok = [0, 1].map(|k| plausible[k] && self.infos[k].rows >= fc.min_rows);
@@ -507,7 +518,7 @@ impl Tracker {
             (prior_st, smooth_p, ok)
         };
         if !(ok[0] || ok[1]) {
-            return false;
+            return Measured::Rejected;
         }
         self.transition = tracking && (prior_p != smooth_p || prior_st != start_st);
         f.set(prior_st, prior_p);
@@ -532,7 +543,7 @@ impl Tracker {
             || !self.state_plausible(&f.state(), !tracking)
         {
             f.set(start_st, smooth_p);
-            return false;
+            return Measured::Rejected;
         }
         self.accepted = accepted;
         for k in 0..2 {
@@ -543,7 +554,7 @@ impl Tracker {
                 }
             }
         }
-        true
+        Measured::Updated
     }
 
     /// Refills the curve cache for `st` over the search region.
