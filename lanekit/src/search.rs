@@ -767,14 +767,24 @@ pub fn histogram_into(binary: &GrayImage, row_from: u32, out: &mut Vec<u32>) {
     }
 }
 
+/// Most histogram peaks [`lane_bases`] pairs up (the highest are kept).
+const MAX_BASE_PEAKS: usize = 32;
+
 /// Left and right lane bases (columns) from a histogram.
 ///
-/// The highest column is one base. The other is the column at least
-/// `min_separation_px` away maximising `count * prior(distance)`, where
+/// The candidates are the histogram's peaks: columns of at least
+/// `min_base_count` that are the highest within half of
+/// `min_separation_px` on either side. The bases are the pair of peaks at
+/// least `min_separation_px` apart maximising
+/// `sqrt(count_l * count_r) * prior(distance) * centred(midpoint)`, where
 /// `prior` is a Gaussian around `lane_width_px_prior` with a standard
-/// deviation of 35 % of it (1 when the prior is 0). Bases below
-/// `min_base_count` do not exist. With two bases the smaller column is the
-/// left one; with one, its side is decided by the image's centre column.
+/// deviation of 35 % of it, and `centred` a Gaussian of the pair's midpoint
+/// around the image's centre column (the car) with a standard deviation of
+/// half the prior (both 1 when the prior is 0). So a strong line inside
+/// the lane (a painted centre line under the car) or beside it does not
+/// displace the pair the car is between. The smaller column is the left
+/// base. Without a pair, the highest column is the one base, its side
+/// decided by the image's centre column.
 pub fn lane_bases(hist: &[u32], cfg: &WindowConfig) -> (Option<u32>, Option<u32>) {
     let Some((p1, &c1)) = hist
         .iter()
@@ -783,42 +793,74 @@ pub fn lane_bases(hist: &[u32], cfg: &WindowConfig) -> (Option<u32>, Option<u32>
     else {
         return (None, None);
     };
-    if c1 < cfg.min_base_count.max(1) {
+    let min_count = cfg.min_base_count.max(1);
+    if c1 < min_count {
         return (None, None);
     }
+    let (peaks, n) = base_peaks(hist, cfg);
     let w_prior = cfg.lane_width_px_prior;
     let sigma = 0.35 * w_prior;
-    let min_sep = cfg.min_separation_px as usize;
-    let mut best: Option<(usize, f64)> = None;
-    for (u, &c) in hist.iter().enumerate() {
-        let d = u.abs_diff(p1);
-        if d < min_sep.max(1) || c < cfg.min_base_count.max(1) {
-            continue;
-        }
-        let weight = if w_prior > 0.0 {
-            let z = (d as f64 - w_prior) / sigma;
-            (-0.5 * z * z).exp()
-        } else {
-            1.0
-        };
-        let score = c as f64 * weight;
-        if best.is_none_or(|(_, s)| score > s) {
-            best = Some((u, score));
+    let centre = 0.5 * (hist.len() as f64 - 1.0);
+    let min_sep = (cfg.min_separation_px as usize).max(1);
+    let gauss = |z: f64| (-0.5 * z * z).exp();
+    let mut best: Option<(usize, usize, f64)> = None;
+    for (i, &(a, ca)) in peaks[..n].iter().enumerate() {
+        for &(b, cb) in &peaks[i + 1..n] {
+            let d = a.abs_diff(b);
+            if d < min_sep {
+                continue;
+            }
+            let mut score = (f64::from(ca) * f64::from(cb)).sqrt();
+            if w_prior > 0.0 {
+                let mid = 0.5 * (a + b) as f64;
+                score *=
+                    gauss((d as f64 - w_prior) / sigma) * gauss((mid - centre) / (0.5 * w_prior));
+            }
+            if best.is_none_or(|(_, _, s)| score > s) {
+                best = Some((a.min(b), a.max(b), score));
+            }
         }
     }
     match best {
-        Some((p2, s)) if s > 0.0 => {
-            let (l, r) = if p1 < p2 { (p1, p2) } else { (p2, p1) };
-            (Some(l as u32), Some(r as u32))
-        }
+        Some((l, r, s)) if s > 0.0 => (Some(l as u32), Some(r as u32)),
         _ => {
-            if (p1 as f64) < 0.5 * (hist.len() as f64 - 1.0) {
+            if (p1 as f64) < centre {
                 (Some(p1 as u32), None)
             } else {
                 (None, Some(p1 as u32))
             }
         }
     }
+}
+
+/// The peaks of [`lane_bases`] (column, count), at most
+/// [`MAX_BASE_PEAKS`] (the highest), in a fixed array (no allocation), and
+/// their number. Of equal counts within the neighbourhood the first column
+/// is the peak.
+fn base_peaks(hist: &[u32], cfg: &WindowConfig) -> ([(usize, u32); MAX_BASE_PEAKS], usize) {
+    let min_count = cfg.min_base_count.max(1);
+    let r = (cfg.min_separation_px as usize / 2).max(1);
+    let mut peaks = [(0usize, 0u32); MAX_BASE_PEAKS];
+    let mut n = 0;
+    for (u, &c) in hist.iter().enumerate() {
+        if c < min_count {
+            continue;
+        }
+        let before = &hist[u.saturating_sub(r)..u];
+        let after = &hist[u + 1..(u + 1 + r).min(hist.len())];
+        if before.iter().any(|&x| x >= c) || after.iter().any(|&x| x > c) {
+            continue;
+        }
+        if n < MAX_BASE_PEAKS {
+            peaks[n] = (u, c);
+            n += 1;
+        } else if let Some(low) = (0..n).min_by_key(|&k| peaks[k].1) {
+            if peaks[low].1 < c {
+                peaks[low] = (u, c);
+            }
+        }
+    }
+    (peaks, n)
 }
 
 /// Which lane line.

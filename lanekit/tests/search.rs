@@ -242,6 +242,34 @@ fn lane_bases_use_separation_and_width_prior() {
 }
 
 #[test]
+fn lane_bases_take_the_pair_around_the_car_over_a_stronger_line_inside_it() {
+    // Issue 13: a painted centre line under the car, denser than the
+    // sparse dashed lines of its lane, was the highest column and one base;
+    // the lane was acquired on it, half a lane off (generated roads 1015).
+    let cfg = WindowConfig {
+        min_separation_px: 40,
+        lane_width_px_prior: 80.0,
+        ..WindowConfig::default()
+    };
+    let mut hist = vec![0u32; 200];
+    hist[100] = 60; // the centre line, under the car (column 99.5)
+    hist[60] = 30; // left line
+    hist[140] = 20; // right line
+    assert_eq!(lane_bases(&hist, &cfg), (Some(60), Some(140)));
+    // The next lane's line beside a lane, stronger than the lane's own.
+    let mut hist = vec![0u32; 200];
+    hist[58] = 30;
+    hist[141] = 25;
+    hist[185] = 50;
+    assert_eq!(lane_bases(&hist, &cfg), (Some(58), Some(141)));
+    // A flat-topped peak counts once, at its first column.
+    let mut hist = vec![0u32; 200];
+    hist[60..64].fill(30);
+    hist[140] = 20;
+    assert_eq!(lane_bases(&hist, &cfg), (Some(60), Some(140)));
+}
+
+#[test]
 fn sliding_windows_follow_curved_lines_and_the_fit_recovers_them() {
     let (w, h) = (400u32, 400u32);
     let left = [120.0, 0.25, -4e-4]; // u(v), curving
