@@ -590,3 +590,54 @@ fn a_filter_the_gates_lock_out_is_replaced_by_the_lane_found_anew() {
     }
     assert!(longest <= 30, "{longest} frames in a row without a line");
 }
+
+#[test]
+fn sparse_dashes_on_both_sides_start_a_track_after_a_few_frames() {
+    // Issue 13 (generated road 1140): a 0.6 m dash every 2.08 m on the left,
+    // a 0.32 m dash every 2.22 m on the right (14 % duty), as at 1:10. In one
+    // frame the view holds one dash of each: too few rows for a line alone,
+    // and too short for the lane's direction (heading σ 0.22 rad, beyond the
+    // lost bound), so no lane was ever acquired and the car stopped at once.
+    // The pair now passes together, and the lane acquired beyond the bound
+    // is predicted with the odometry and updated as a track until its
+    // covariance is within the bound (tentative, reported `Lost` till then).
+    let mut style = RoadStyle::f1tenth();
+    style.left = Some(
+        lanekit::synth::LineStyle::dashed(MarkingColor::Yellow, 0.603, 1.473).with_width(0.055),
+    );
+    style.right = Some(
+        lanekit::synth::LineStyle::dashed(MarkingColor::White, 0.323, 1.897).with_width(0.044),
+    );
+    // A straight: what is asserted is the start of the track. (Entering a
+    // tight bend with lines this sparse is not yet tracked: the lane is
+    // predicted with the straight's curvature until it is lost.)
+    let pieces = [(9.0, 0.0, 0.0)];
+    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], &pieces, 0.01);
+    let road = Road::from_path(&pts, &style).unwrap();
+    let (mut cam, mut pipe) = f1tenth_camera(&road);
+    let v = 1.2 / 30.0;
+    let poses: Vec<[f64; 3]> = (0..150)
+        .map(|i| pose_on(&pts, &hd, 0.01, 0.5 + i as f64 * v, 0.02, 0.0))
+        .collect();
+    let run = drive_poses(
+        &mut cam,
+        &mut pipe,
+        &road,
+        &poses,
+        1.0 / 30.0,
+        Renderer::Fast,
+    );
+    let first = run
+        .iter()
+        .position(|(e, _)| e.status != LaneStatus::Lost)
+        .expect("a lane is acquired");
+    assert!(first <= 15, "first lane at frame {first}");
+    for (i, (est, (ey, epsi))) in run.iter().enumerate().skip(first) {
+        assert!(est.status != LaneStatus::Lost, "frame {i}: lost again");
+        assert!(ey.abs() < 0.02, "frame {i}: offset error {ey}: {est:?}");
+        assert!(
+            epsi.abs() < 3f64.to_radians(),
+            "frame {i}: heading error {epsi}"
+        );
+    }
+}

@@ -23,8 +23,14 @@
 //!    ([`LaneTracker`], sliding windows and the concentric arc fit, a lone
 //!    line's side by the image half) proposes a lane; its lines' rows are
 //!    collected in a band of `search_margin_px`, checked for plausibility
-//!    and fitted by the iterated update from a wide prior; the track starts
-//!    when a line passes and the covariance is within the lost bound.
+//!    (and for coverage: [`MIN_ACQUISITION_COVERAGE`] a line, or
+//!    [`MIN_PAIR_LINE_COVERAGE`] each of a pair) and fitted by the iterated
+//!    update from a wide prior; the track starts when a line passes and the
+//!    covariance is within the lost bound. A lane that passes with a
+//!    covariance beyond the bound (a short dash of each line) is kept
+//!    **tentative** for up to [`TENTATIVE_FRAMES`] frames: predicted by the
+//!    odometry and updated as a track (step 2), reported `Lost`, and it
+//!    starts the track once its covariance is within the bound.
 //!
 //! The status is `Ok` when both lines updated the filter this frame,
 //! `OneSide` with one, `Predicted` with none while tracked, `Lost` without
@@ -86,6 +92,14 @@ const MIN_RELATIVE_CONTRAST: f64 = 0.6;
 /// passes, scattered salt-and-pepper blobs do not).
 const MIN_ACQUISITION_COVERAGE: f64 = 0.2;
 
+/// Least coverage (as [`MIN_ACQUISITION_COVERAGE`]) of each line of a pair
+/// acquired together whose coverages add up to twice
+/// [`MIN_ACQUISITION_COVERAGE`]: with sparse dashes on both sides (a 0.3 m
+/// dash every 2.2 m at 1:10, 14 % duty) one dash of each line may be in
+/// view, and neither line alone reaches the single bound, while the two,
+/// parallel at a lane width, are a lane.
+const MIN_PAIR_LINE_COVERAGE: f64 = 0.1;
+
 /// Largest half width of a tracked line's search band beyond half a painted
 /// line, in lane widths. A marking farther than a quarter lane from the
 /// predicted line is nearer the lane's middle than the line: a painted
@@ -106,6 +120,13 @@ const MAX_BAND_LANE_WIDTHS: f64 = 0.25;
 /// then reject the very lines that would correct it, frame after frame,
 /// and the lane is predicted into the roadside.
 const REACQUIRE_FRAMES: usize = 3;
+
+/// Frames a tentative lane is kept while it is not confirmed: a lane
+/// acquired with every check passed but a covariance beyond the lost bound
+/// (short dashes give a line's position, not its direction) is predicted
+/// with the odometry and updated as a track, and starts the track once its
+/// covariance is within the bound. Until then the estimate is `Lost`.
+const TENTATIVE_FRAMES: usize = 10;
 
 /// Gauss–Newton iterations of one update (at most).
 const UPDATE_ITERATIONS: usize = 4;
@@ -136,6 +157,9 @@ pub struct Tracker {
     /// Consecutive tracked frames whose plausible lines the gates all
     /// rejected ([`REACQUIRE_FRAMES`]).
     gated_frames: usize,
+    /// A lane acquired but not yet within the lost bound, and the frames
+    /// it has waited ([`TENTATIVE_FRAMES`]).
+    tentative: Option<(LaneFilter, usize)>,
 }
 
 /// `+1` for the left line, `−1` for the right one.
@@ -188,6 +212,7 @@ impl Tracker {
             crossing: Vec::new(),
             crossing_used: Vec::new(),
             gated_frames: 0,
+            tentative: None,
         })
     }
 
@@ -210,6 +235,7 @@ impl Tracker {
     pub fn reset(&mut self) {
         self.filter = None;
         self.gated_frames = 0;
+        self.tentative = None;
         self.detector.reset();
         self.accepted = [false; 2];
         self.method = SearchMethod::SlidingWindows;
@@ -343,7 +369,11 @@ impl Tracker {
         }
         let acquired = if self.filter.is_none() {
             self.method = SearchMethod::SlidingWindows;
-            self.acquire(&frame, intensity)
+            if self.confirm_tentative(&frame, &motion) {
+                Ok(())
+            } else {
+                self.acquire(&frame, intensity)
+            }
         } else if self.gated_frames >= REACQUIRE_FRAMES {
             // The filter has become sure of a lane its painted lines no
             // longer fit: the lane found anew in this frame replaces it, if
@@ -362,6 +392,10 @@ impl Tracker {
         } else {
             Ok(())
         };
+        if self.filter.is_some() {
+            // A tentative lane is only carried while there is no track.
+            self.tentative = None;
+        }
         self.finish(&frame);
         let _ = frame;
         self.valid = valid_mask;
@@ -434,13 +468,45 @@ impl Tracker {
         let m = self.measure_and_update(frame, &mut f, Some(band), sides);
         if m == Measured::Updated && f.within_bounds() {
             self.filter = Some(f);
+            self.tentative = None;
         } else {
+            if m == Measured::Updated && self.tentative.is_none() {
+                self.tentative = Some((f, 0));
+            }
             self.accepted = [false; 2];
             for p in &mut self.pixels {
                 p.clear();
             }
         }
         Ok(())
+    }
+
+    /// A tentative lane ([`TENTATIVE_FRAMES`]) predicted by `motion` and
+    /// updated as a track; returns whether it is now within the lost bound
+    /// and starts the track. It is dropped when it cannot be predicted or
+    /// has waited too long.
+    fn confirm_tentative(&mut self, frame: &Frame<'_>, motion: &Motion) -> bool {
+        let Some((mut f, waited)) = self.tentative.take() else {
+            return false;
+        };
+        if !f.predict(motion) {
+            return false;
+        }
+        let m = self.measure_and_update(frame, &mut f, None, [true, true]);
+        if m == Measured::Updated && f.within_bounds() {
+            self.filter = Some(f);
+            self.method = SearchMethod::AroundPrevious;
+            self.gated_frames = 0;
+            return true;
+        }
+        self.accepted = [false; 2];
+        for p in &mut self.pixels {
+            p.clear();
+        }
+        if waited + 1 < TENTATIVE_FRAMES {
+            self.tentative = Some((f, waited + 1));
+        }
+        false
     }
 
     /// Tracking: the predicted lines measured and the filter updated.
@@ -499,6 +565,9 @@ impl Tracker {
             self.line_information(k, side, px_m, tracking.then_some(&wide_p));
             plausible[k] = self.line_plausible(k, frame, px_m, tracking);
             self.infos[k] = self.line_information(k, side, px_m, None);
+        }
+        if !tracking {
+            plausible = self.covered_lines(plausible);
         }
         if !(plausible[0] || plausible[1]) {
             return Measured::NoLine;
@@ -677,9 +746,26 @@ impl Tracker {
             && segments >= MIN_SEGMENT_FRACTION
             && rough <= self.max_roughness_px()
             && rows.clutter_ratio() <= fc.max_clutter_ratio
-            && (tracking
-                || (rows.fill() >= MIN_ACQUISITION_FILL
-                    && inliers as f64 >= MIN_ACQUISITION_COVERAGE * rows.rows_crossed as f64))
+            && (tracking || rows.fill() >= MIN_ACQUISITION_FILL)
+    }
+
+    /// Acquisition: the lines among `plausible` that cover enough of the rows
+    /// they cross with inliers: [`MIN_ACQUISITION_COVERAGE`] each, or as a
+    /// pair [`MIN_PAIR_LINE_COVERAGE`] each and twice
+    /// [`MIN_ACQUISITION_COVERAGE`] together.
+    fn covered_lines(&self, plausible: [bool; 2]) -> [bool; 2] {
+        let cov = [0, 1].map(|k| {
+            let rows = &self.rows[k];
+            let inliers = rows.hits.iter().filter(|h| h.inlier).count();
+            if plausible[k] {
+                inliers as f64 / rows.rows_crossed.max(1) as f64
+            } else {
+                0.0
+            }
+        });
+        let pair = cov.iter().all(|&c| c >= MIN_PAIR_LINE_COVERAGE)
+            && cov[0] + cov[1] >= 2.0 * MIN_ACQUISITION_COVERAGE;
+        cov.map(|c| c >= MIN_ACQUISITION_COVERAGE || (pair && c > 0.0))
     }
 
     /// Tracking: the prior that explains the rows best (marginal
