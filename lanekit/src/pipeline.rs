@@ -210,11 +210,15 @@ impl PipelineConfig {
     }
 
     /// The lane detector for [`SynthConfig::full_size_default`] frames of a
-    /// 3.6 m lane with 0.15 m lines: [`PipelineConfig::synthetic_f1tenth`]
-    /// with a bird's-eye grid 7–27 m ahead and ±5 m wide at 20 px/m (the
-    /// camera, 1.3 m high and pitched 8°, sees the ground from 3.5 m and both
-    /// lines of the lane from about 4.2 m ahead of the rear axle), windows for a 72 px (3.6 m) lane, the ROI far
-    /// edge `clamp(15 + 1.0 v, 15, 27)` m, and lane widths 2.5–5 m.
+    /// 3.6 m lane: [`PipelineConfig::synthetic_f1tenth`] with a bird's-eye
+    /// grid 5–27 m ahead and ±5 m wide at 40 px/m (the camera, 1.3 m high
+    /// and pitched 8°, sees the ground from 3.5 m and both lines of the lane
+    /// from about 4.2 m ahead of the rear axle), windows for a 144 px
+    /// (3.6 m) lane, the ROI far edge `clamp(15 + 1.0 v, 15, 27)` m, and
+    /// lane widths 2.5–5 m. The pixel sizes are the 1:10 preset's in lane
+    /// widths, and a 0.10 m line is 4 px wide as a 1:10 line is (at 20 px/m
+    /// it was 2 px, and the 5x5 blur and 3x3 opening erased thin yellow
+    /// lines); the pixel counts, bands and gates are scaled to match.
     pub fn synthetic_full_size() -> Self {
         let synth = SynthConfig::full_size_default();
         let mut p = Self::synthetic_f1tenth();
@@ -222,18 +226,19 @@ impl PipelineConfig {
             camera: synth.camera,
             mount: synth.mount,
             grid: BirdsEyeGrid {
-                x_near: 7.0,
+                x_near: 5.0,
                 x_far: 27.0,
                 y_left: 5.0,
                 y_right: -5.0,
-                px_per_m: 20.0,
+                px_per_m: 40.0,
             },
         };
         p.windows = WindowConfig {
-            margin_px: 12,
-            min_pixels: 15,
-            lane_width_px_prior: 72.0,
-            min_separation_px: 36,
+            margin_px: 24,
+            min_pixels: 60,
+            lane_width_px_prior: 144.0,
+            min_separation_px: 72,
+            min_base_count: 10,
             ..p.windows
         };
         p.roi = RoiConfig {
@@ -243,15 +248,21 @@ impl PipelineConfig {
             d_max: 27.0,
         };
         p.tracker = TrackerConfig {
-            search_margin_px: 10,
-            min_line_pixels: 40,
-            full_confidence_pixels: 600,
+            search_margin_px: 20,
+            min_line_pixels: 160,
+            full_confidence_pixels: 2400,
             lane_width_nominal: 3.6,
             lane_width_min: 2.5,
             lane_width_max: 5.0,
             max_width_variation: 0.8,
             max_curvature: 0.2,
-            filter: FilterConfig::for_lane_width(3.6),
+            max_line_width_px: 40.0,
+            filter: FilterConfig {
+                gate_floor_px: 8.0,
+                gate_max_px: 80.0,
+                min_rows: 16,
+                ..FilterConfig::for_lane_width(3.6)
+            },
             ..p.tracker
         };
         p

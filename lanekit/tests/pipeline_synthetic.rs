@@ -8,7 +8,8 @@ use image::RgbImage;
 use lanekit::pipeline::{LanePipeline, PipelineConfig};
 use lanekit::search::LaneStatus;
 use lanekit::synth::{
-    curved_road, straight_road, Ground, Road, RoadStyle, Shadow, SynthCamera, SynthConfig,
+    curved_road, straight_road, Ground, LineStyle, MarkingColor, Road, RoadStyle, Shadow,
+    SynthCamera, SynthConfig,
 };
 use lanekit::warp::BirdsEye;
 use lanekit::LaneError;
@@ -299,7 +300,8 @@ fn sweep_with(
 }
 
 // Measured accuracy (debug build, one frame at standstill, so the search
-// region is 0.4..2.0 m ahead at 1:10, 7..15 m full size and 2.6..5 m with
+// region is 0.4..2.0 m ahead at 1:10, 7..15 m full size (before the grid
+// started at 5 m at 40 px/m; the spec still holds) and 2.6..5 m with
 // the monosim camera; values are the worst over the five poses of `POSES`;
 // scalars from the concentric arc model, `LaneModel::Arc`):
 // - full size, clean, straight and R = +-500, +-150, +-60 m: offset 1.3 % of
@@ -560,5 +562,33 @@ fn sample_center_follows_a_hairpin_beyond_the_view() {
             - std::f64::consts::PI;
         assert!(dh.abs() < 1f64.to_radians(), "{p:?}: heading off by {dh}");
         assert!((p[3] - 0.5).abs() < 0.02);
+    }
+}
+
+#[test]
+fn full_size_thin_yellow_line_is_measured() {
+    // Issue 13, full size: a 0.106 m yellow line (generated road 1009) was
+    // 2 px wide on the 20 px/m bird's-eye grid; the 5x5 blur brought it
+    // under the threshold and the 3x3 opening removed the rest, so the
+    // lane was one-sided on every frame of a straight road. At 40 px/m it
+    // is 4 px, as the 1:10 lines are.
+    let mut s = full_size();
+    s.style.left = Some(LineStyle::solid(MarkingColor::Yellow).with_width(0.172));
+    s.style.right = Some(LineStyle::solid(MarkingColor::Yellow).with_width(0.106));
+    let lw = s.style.lane_width;
+    let road = straight_road(-5.0 * lw, 20.0 * lw, &s.style).unwrap();
+    for (e_y, psi) in [(0.0, 0.0), (0.3, 0.02), (-0.3, -0.02)] {
+        let pose = [0.0, e_y, psi];
+        let truth = road.lane_truth(pose).unwrap();
+        let (est, _) = run(&s, &road, pose, Cond::Clean, 1);
+        assert_eq!(est.status, LaneStatus::Ok, "e_y {e_y}: {est:?}");
+        assert!(est.left_pixels > 0 && est.right_pixels > 0, "{est:?}");
+        let de = est.lateral_offset - truth.lateral_offset;
+        let dpsi = est.heading_error - truth.heading_error;
+        assert!(de.abs() < 0.02 * lw, "e_y {e_y}: offset error {de}");
+        assert!(
+            dpsi.abs() < 0.5f64.to_radians(),
+            "e_y {e_y}: heading error {dpsi}"
+        );
     }
 }
