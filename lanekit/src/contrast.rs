@@ -50,8 +50,8 @@ pub struct LocalContrast {
 
 impl Default for LocalContrast {
     /// A 15 px square, ratio 2, 20 grey levels: the synthetic presets'
-    /// setting (markings 3.5-11 px wide at 1:10's 100 px/m, 2-5 px at full
-    /// size's 20 px/m). Ratio 2 is the global threshold 140 over the
+    /// setting (markings 3.5-11 px wide at 1:10's 100 px/m, 4-9 px at full
+    /// size's 40 px/m). Ratio 2 is the global threshold 140 over the
     /// opening of grey-80 asphalt (about 70: the opening follows the lower
     /// envelope of its texture), so in full light the test adds nothing to
     /// the threshold (identical masks on clean 1:10 frames of a straight

@@ -1088,7 +1088,7 @@ impl PyPipelineConfig {
         Self::with_order(PipelineConfig::synthetic_f1tenth(), order)
     }
 
-    /// The full-size synthetic car (3.6 m lane; bird's-eye 7..27 m ahead, ±5 m, 20 px/m).
+    /// The full-size synthetic car (3.6 m lane; bird's-eye 5..27 m ahead, ±5 m, 40 px/m).
     #[staticmethod]
     #[pyo3(signature = (order="bgr"))]
     fn synthetic_full_size(order: &str) -> PyResult<Self> {
