@@ -161,6 +161,25 @@ fn drive_poses(
     out
 }
 
+/// Drives `frames` frames (30 Hz) along the road of `style` built from the
+/// curvature `pieces` (from x = −1 m, see `path_from_curvature`), `e_y` m
+/// left of its centre, from arc length `s0` m on in steps of `step` m.
+fn drive_road(
+    style: &RoadStyle,
+    pieces: &[(f64, f64, f64)],
+    (s0, step, e_y): (f64, f64, f64),
+    frames: usize,
+    renderer: Renderer,
+) -> Vec<(LaneEstimate, (f64, f64))> {
+    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], pieces, 0.01);
+    let road = Road::from_path(&pts, style).unwrap();
+    let (mut cam, mut pipe) = f1tenth_camera(&road);
+    let poses: Vec<[f64; 3]> = (0..frames)
+        .map(|i| pose_on(&pts, &hd, 0.01, s0 + i as f64 * step, e_y, 0.0))
+        .collect();
+    drive_poses(&mut cam, &mut pipe, &road, &poses, 1.0 / 30.0, renderer)
+}
+
 /// The hairpin of issue 13 at 1:10: 2 m straight, a 0.6 m clothoid into a
 /// R = 1.2 m left bend turning 180°, 0.6 m back out, 2 m straight; the car
 /// 1.5 m/s at 30 Hz, weaving ±4 cm around the centre line.
@@ -498,19 +517,11 @@ fn lines_stay_measured_beside_a_painted_centre_line() {
         (1.5, 0.25, 0.0),
         (4.0, 0.0, 0.0),
     ];
-    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], &pieces, 0.01);
-    let road = Road::from_path(&pts, &style).unwrap();
-    let (mut cam, mut pipe) = f1tenth_camera(&road);
-    let v = 1.5 / 30.0;
-    let poses: Vec<[f64; 3]> = (0..160)
-        .map(|i| pose_on(&pts, &hd, 0.01, 1.0 + i as f64 * v, 0.03, 0.0))
-        .collect();
-    let run = drive_poses(
-        &mut cam,
-        &mut pipe,
-        &road,
-        &poses,
-        1.0 / 30.0,
+    let run = drive_road(
+        &style,
+        &pieces,
+        (1.0, 1.5 / 30.0, 0.03),
+        160,
         Renderer::Reference,
     );
     let mut both = 0;
@@ -565,17 +576,10 @@ fn a_filter_the_gates_lock_out_is_replaced_by_the_lane_found_anew() {
         (0.4, -k, 0.0),
         (3.0, 0.0, 0.0),
     ];
-    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], &pieces, 0.01);
-    let road = Road::from_path(&pts, &style).unwrap();
-    let (mut cam, mut pipe) = f1tenth_camera(&road);
-    let (v, dt) = (1.4, 1.0 / 30.0);
-    let poses: Vec<[f64; 3]> = (0..332)
-        .map(|i| pose_on(&pts, &hd, 0.01, 1.0 + i as f64 * v * dt, 0.0, 0.0))
-        .collect();
     // The fast renderer (the closed loop's): its frames differ from the
     // reference renderer's in the asphalt noise, and the lock-out needs the
     // particular wrong curvature they led to.
-    let run = drive_poses(&mut cam, &mut pipe, &road, &poses, dt, Renderer::Fast);
+    let run = drive_road(&style, &pieces, (1.0, 1.4 / 30.0, 0.0), 332, Renderer::Fast);
     let (mut blind, mut longest) = (0usize, 0usize);
     for (i, (est, (ey, _))) in run.iter().enumerate() {
         if matches!(est.status, LaneStatus::Predicted | LaneStatus::Lost) {
@@ -612,19 +616,11 @@ fn sparse_dashes_on_both_sides_start_a_track_after_a_few_frames() {
     // tight bend with lines this sparse is not yet tracked: the lane is
     // predicted with the straight's curvature until it is lost.)
     let pieces = [(9.0, 0.0, 0.0)];
-    let (pts, hd) = path_from_curvature([-1.0, 0.0, 0.0], &pieces, 0.01);
-    let road = Road::from_path(&pts, &style).unwrap();
-    let (mut cam, mut pipe) = f1tenth_camera(&road);
-    let v = 1.2 / 30.0;
-    let poses: Vec<[f64; 3]> = (0..150)
-        .map(|i| pose_on(&pts, &hd, 0.01, 0.5 + i as f64 * v, 0.02, 0.0))
-        .collect();
-    let run = drive_poses(
-        &mut cam,
-        &mut pipe,
-        &road,
-        &poses,
-        1.0 / 30.0,
+    let run = drive_road(
+        &style,
+        &pieces,
+        (0.5, 1.2 / 30.0, 0.02),
+        150,
         Renderer::Fast,
     );
     let first = run
