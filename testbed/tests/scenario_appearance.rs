@@ -225,3 +225,71 @@ fn the_appearance_parses_from_its_name() {
     let e = "shiny".parse::<Appearance>().unwrap_err().to_string();
     assert!(e.contains("plain, random"), "{e}");
 }
+
+#[test]
+fn sparse_dashes_of_generated_road_1140_are_acquired_from_the_start() {
+    // Issue 13: generated 1:10 road 1140 (random painting) has a 0.6 m
+    // yellow dash every 2.08 m on the left and a 0.32 m white dash every
+    // 2.22 m on the right. Driven along its centre line from the start, its
+    // camera frames gave no lane at all: the right line covers 18 % of its
+    // rows (20 % for a line alone), and the lane of one dash of each line
+    // has a heading sigma beyond the lost bound. With the pair's coverage
+    // counted together and the tentative lane it is found within a few
+    // frames (at frame 6 when this test was written).
+    use lanekit::pipeline::LanePipeline;
+    use lanekit::search::LaneStatus;
+    use testbed::perception::{odometry_between, Renderer};
+    use testbed::roads::{generate, Appearance, RoadGenConfig};
+    let cfg = RoadGenConfig {
+        appearance: Appearance::Random,
+        ..RoadGenConfig::new(Scale::Tenth)
+    };
+    let sc = generate(1140, &cfg).unwrap().scenario;
+    let road = sc.road().unwrap();
+    let lw = sc.road.lane_width;
+    let cc = CameraConfig {
+        renderer: Renderer::Fast,
+        ..CameraConfig::default()
+    };
+    let mut cam = SynthCamera::new(cc.synth_for(sc.scale, lw), road.ground().unwrap()).unwrap();
+    let mut pipe = LanePipeline::new(cc.pipeline_for(sc.scale, lw)).unwrap();
+    let c = road.center();
+    let (dt, v) = (1.0 / 30.0, sc.speed.at(0.0));
+    // Poses on the first (straight) 2 m of the centre polyline.
+    let heading = (c[1][1] - c[0][1]).atan2(c[1][0] - c[0][0]);
+    let pose = |s: f64| {
+        [
+            c[0][0] + s * heading.cos(),
+            c[0][1] + s * heading.sin(),
+            heading,
+        ]
+    };
+    assert!(
+        road.lane_truth(pose(2.0)).unwrap().curvature.abs() < 1e-9,
+        "the road starts straight"
+    );
+    let mut img = image::RgbImage::new(cam.width(), cam.height());
+    let mut first = None;
+    for i in 0..40 {
+        let (p0, p) = (
+            pose(0.5 + (i as f64 - 1.0) * v * dt),
+            pose(0.5 + i as f64 * v * dt),
+        );
+        cam.render_fast_into(p, &mut img).unwrap();
+        let est = if i == 0 {
+            pipe.process(&img, v).unwrap()
+        } else {
+            pipe.process(&img, odometry_between(p0, p, dt)).unwrap()
+        };
+        if est.status == LaneStatus::Lost {
+            assert!(first.is_none(), "frame {i}: lost again");
+            continue;
+        }
+        first.get_or_insert(i);
+        let truth = road.lane_truth(p).unwrap();
+        let de = est.lateral_offset - truth.lateral_offset;
+        assert!(de.abs() < 0.02, "frame {i}: offset error {de}");
+    }
+    let first = first.expect("a lane is acquired");
+    assert!(first <= 12, "first lane at frame {first}");
+}
