@@ -351,10 +351,7 @@ impl Tracker {
             x_lo: a.min(b),
             x_hi: a.max(b),
         };
-        self.accepted = [false; 2];
-        for p in &mut self.pixels {
-            p.clear();
-        }
+        self.clear_lines();
         if let Some(f) = self.filter.as_mut() {
             if !(f.predict(&motion) && f.within_bounds()) {
                 self.filter = None;
@@ -473,10 +470,7 @@ impl Tracker {
             if m == Measured::Updated && self.tentative.is_none() {
                 self.tentative = Some((f, 0));
             }
-            self.accepted = [false; 2];
-            for p in &mut self.pixels {
-                p.clear();
-            }
+            self.clear_lines();
         }
         Ok(())
     }
@@ -499,14 +493,19 @@ impl Tracker {
             self.gated_frames = 0;
             return true;
         }
-        self.accepted = [false; 2];
-        for p in &mut self.pixels {
-            p.clear();
-        }
+        self.clear_lines();
         if waited + 1 < TENTATIVE_FRAMES {
             self.tentative = Some((f, waited + 1));
         }
         false
+    }
+
+    /// No line accepted this frame, and none of their pixels.
+    fn clear_lines(&mut self) {
+        self.accepted = [false; 2];
+        for p in &mut self.pixels {
+            p.clear();
+        }
     }
 
     /// Tracking: the predicted lines measured and the filter updated.
