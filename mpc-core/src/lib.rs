@@ -5,6 +5,7 @@
 //! Conventions follow `vehicle-models`: SI units, radians, ISO vehicle frame
 //! (x forward, y left), lateral error and steering positive to the left.
 
+pub mod care;
 pub mod controller;
 mod error;
 pub mod lqr;
