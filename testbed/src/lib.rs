@@ -59,6 +59,7 @@ macro_rules! named_enum {
     };
 }
 
+pub mod bound;
 pub mod controllers;
 mod error;
 pub mod experiment;
