@@ -13,6 +13,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::bound::RecoveryProblem;
 use crate::controllers::ControllerKind;
 use crate::metrics::{ControllerSummary, Summary};
 use crate::perception::PerceptionConfig;
@@ -290,6 +291,9 @@ pub struct SeedReport {
     pub summaries: Vec<Summary>,
     /// MPC against PID per scenario, then pooled over all scenarios (`scope` `all`).
     pub comparisons: Vec<Comparison>,
+    /// The recovery bound ([`crate::bound`]) of each scenario that has one
+    /// (a straight road at a constant speed).
+    pub bounds: Vec<SeedBound>,
     /// Files written.
     pub files: Vec<PathBuf>,
     /// The markdown report (tables and the closing statements).
@@ -366,6 +370,11 @@ pub fn seed_experiment(opts: &SeedOptions) -> Result<SeedReport, TestbedError> {
         text.push_str(&c.sentence());
         text.push('\n');
     }
+    let (bounds, bound_text) = seed_bounds(&scenarios, &summaries);
+    if !bound_text.is_empty() {
+        text.push_str("\n## What any controller can reach\n\n");
+        text.push_str(&bound_text);
+    }
     if let Some(c) = comparisons.last() {
         text.push_str(&format!(
             "\nLateral RMSE change of MPC against PID: {} (seed: 27.65% reduction); \
@@ -392,7 +401,104 @@ pub fn seed_experiment(opts: &SeedOptions) -> Result<SeedReport, TestbedError> {
         comparisons,
         files,
         text,
+        bounds,
     })
+}
+
+/// What any controller can reach on one scenario of the seed experiment:
+/// the recovery bound ([`crate::bound`]) at the yaw smoothness of its runs.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeedBound {
+    /// The scenario.
+    pub scenario: String,
+    /// The lowest lateral RMSE of any run at most as jerky as PID's (RMS yaw
+    /// acceleration), m.
+    #[serde(with = "crate::metrics::nullable_f64")]
+    pub min_rmse_at_pid_smoothness_m: f64,
+    /// The same at MPC's RMS yaw acceleration, m.
+    #[serde(with = "crate::metrics::nullable_f64")]
+    pub min_rmse_at_mpc_smoothness_m: f64,
+    /// MPC's lateral RMSE over the bound at its own smoothness (≥ about 1).
+    #[serde(with = "crate::metrics::nullable_f64")]
+    pub mpc_over_bound: f64,
+    /// PID's lateral RMSE over the bound at its own smoothness.
+    #[serde(with = "crate::metrics::nullable_f64")]
+    pub pid_over_bound: f64,
+    /// The largest pooled lateral-RMSE reduction against PID, %, that any
+    /// controller at least as smooth as PID on this scenario could show: this
+    /// scenario at its bound, every other scenario at zero error, weighted by
+    /// PID's sample counts.
+    #[serde(with = "crate::metrics::nullable_f64")]
+    pub max_pooled_reduction_pct: f64,
+}
+
+/// The [`SeedBound`] of each scenario with a recovery problem, and its
+/// report lines; a scenario whose bound fails to compute gets a line saying
+/// so instead (the bound is a commentary, not part of the experiment).
+fn seed_bounds(scenarios: &[Scenario], summaries: &[Summary]) -> (Vec<SeedBound>, String) {
+    let pid: Vec<&ControllerSummary> = summaries
+        .iter()
+        .filter_map(|s| s.controller("pid"))
+        .collect();
+    let total: f64 = pid.iter().map(|p| p.samples as f64).sum();
+    let pooled_pid = pool(&pid).map_or(f64::NAN, |p| p.rmse_lateral_m);
+    let (mut out, mut text) = (Vec::new(), String::new());
+    for (sc, summary) in scenarios.iter().zip(summaries) {
+        let (Some(m), Some(p)) = (summary.controller("mpc"), summary.controller("pid")) else {
+            continue;
+        };
+        let prob = match RecoveryProblem::for_scenario(sc) {
+            Ok(Some(prob)) => prob,
+            Ok(None) => continue,
+            Err(e) => {
+                text.push_str(&format!("- {}: bound not computed ({e})\n", sc.name));
+                continue;
+            }
+        };
+        let bound = |c: &ControllerSummary| {
+            prob.min_rmse(c.duration_s, c.rms_yaw_accel_radps2)
+                .map(|b| b.rmse_lateral_m)
+        };
+        let (bp, bm) = match (bound(p), bound(m)) {
+            (Ok(bp), Ok(bm)) => (bp, bm),
+            (Err(e), _) | (_, Err(e)) => {
+                text.push_str(&format!("- {}: bound not computed ({e})\n", sc.name));
+                continue;
+            }
+        };
+        let pooled_min = (p.samples as f64 * bp * bp / total).sqrt();
+        let b = SeedBound {
+            scenario: sc.name.clone(),
+            min_rmse_at_pid_smoothness_m: bp,
+            min_rmse_at_mpc_smoothness_m: bm,
+            mpc_over_bound: m.rmse_lateral_m / bm,
+            pid_over_bound: p.rmse_lateral_m / bp,
+            max_pooled_reduction_pct: 100.0 * (1.0 - pooled_min / pooled_pid),
+        };
+        text.push_str(&b.sentence(p.rms_yaw_accel_radps2, p.rmse_lateral_m));
+        out.push(b);
+    }
+    (out, text)
+}
+
+impl SeedBound {
+    /// The report line; `pid_yaw_accel` and `pid_rmse` are PID's figures.
+    fn sentence(&self, pid_yaw_accel: f64, pid_rmse: f64) -> String {
+        format!(
+            "- {}: no run at most as jerky as PID (RMS yaw acceleration {:.4} rad/s²) has a \
+             lateral RMSE below {:.5} m ({:.1}% below PID's; the LQ bound of the linearised \
+             plant, testbed::bound); MPC is at {:.2}x the bound at its own smoothness, PID at \
+             {:.2}x. So no controller at least as smooth as PID here shows more than {:.1}% \
+             lower pooled RMSE than PID.\n",
+            self.scenario,
+            pid_yaw_accel,
+            self.min_rmse_at_pid_smoothness_m,
+            100.0 * (1.0 - self.min_rmse_at_pid_smoothness_m / pid_rmse),
+            self.mpc_over_bound,
+            self.pid_over_bound,
+            self.max_pooled_reduction_pct,
+        )
+    }
 }
 
 /// `"x.xx% reduction"` / `"x.xx% increase"` of a reduction percentage.

@@ -847,11 +847,13 @@ fn seed(a: &SeedArgs, json: bool) -> Result<(), TestbedError> {
             schema_version: u32,
             summaries: &'a [testbed::metrics::Summary],
             comparisons: &'a [report::Comparison],
+            bounds: &'a [experiment::SeedBound],
         }
         out(&report::to_json(&SeedJson {
             schema_version: SCHEMA_VERSION,
             summaries: &rep.summaries,
             comparisons: &rep.comparisons,
+            bounds: &rep.bounds,
         })?);
     } else {
         out(&rep.text);

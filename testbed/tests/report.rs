@@ -388,6 +388,24 @@ fn seed_experiment_writes_every_output() {
         ..SeedOptions::default()
     };
     let rep = experiment::seed_experiment(&opts).unwrap();
+    // Only the straight has a recovery bound, and both of its runs (1.5 s,
+    // the finite-horizon bound) lie above it.
+    assert_eq!(rep.bounds.len(), 1);
+    let b = &rep.bounds[0];
+    assert_eq!(b.scenario, "straight");
+    assert!(
+        b.mpc_over_bound >= 0.97 && b.pid_over_bound >= 0.97,
+        "{b:?}"
+    );
+    assert!(b.max_pooled_reduction_pct > 0.0 && b.max_pooled_reduction_pct < 100.0);
+    assert!(rep.text.contains("## What any controller can reach"));
+    assert!(rep
+        .text
+        .trim_end()
+        .lines()
+        .last()
+        .unwrap()
+        .starts_with("Lateral RMSE change"));
     let out = &opts.out_dir;
     for sc in ["straight", "lane-change"] {
         for c in ["mpc", "pid"] {
