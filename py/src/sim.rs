@@ -1380,6 +1380,36 @@ fn tuned_knobs(controller: &str, scale: &str) -> PyResult<(f64, f64)> {
     Ok((a, b))
 }
 
+/// The recovery bound of a straight-road scenario (``testbed::bound``): the
+/// lowest lateral RMSE (m) any controller can reach over ``duration_s``
+/// (s; default the scenario's duration) with an RMS yaw acceleration of at
+/// most ``rms_yaw_accel`` (rad/s²), from the scenario's initial offset, on
+/// the car's single-track model linearised at the scenario's speed with the
+/// steering free (servo and camera relaxed away). Compare with a run's
+/// ``summary`` (``rmse_lateral_m``, ``rms_yaw_accel_radps2``,
+/// ``duration_s``). ``None`` for a scenario that is not a straight road at a
+/// constant speed.
+#[pyfunction]
+#[pyo3(signature = (scenario, rms_yaw_accel, duration_s = None))]
+fn recovery_bound<'py>(
+    py: Python<'py>,
+    scenario: &Bound<'py, PyAny>,
+    rms_yaw_accel: f64,
+    duration_s: Option<f64>,
+) -> PyResult<Option<f64>> {
+    let sc = scenario_arg(scenario)?;
+    detach(py, move || {
+        let Some(p) = testbed::bound::RecoveryProblem::for_scenario(&sc).map_err(input_fail)?
+        else {
+            return Ok(None);
+        };
+        let b = p
+            .min_rmse(duration_s.unwrap_or(sc.duration_s), rms_yaw_accel)
+            .map_err(input_fail)?;
+        Ok(Some(b.rmse_lateral_m))
+    })
+}
+
 /// Adds this area's classes and functions to the flat `_lanempc` module.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
@@ -1394,5 +1424,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(seed_experiment, m)?)?;
+    m.add_function(wrap_pyfunction!(recovery_bound, m)?)?;
     Ok(())
 }

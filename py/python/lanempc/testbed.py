@@ -29,6 +29,10 @@ and any controller at 30 Hz, measured the way the seed measured it.
       runs = [tb.bench_road(s, c) for s in range(10) for c in tb.controllers()]
       assert tb.bench_roads_summary(runs) == tb.bench_roads(10)
 
+- :func:`recovery_bound`: the lowest lateral RMSE any controller can reach
+  on a straight-road scenario (from its initial offset) at a given RMS yaw
+  acceleration, the yardstick of the seed's two metrics.
+
 Units: SI (m, s, rad); world frame x east / y north, yaw counter-clockwise;
 lateral errors ``e_y`` and heading errors positive to the LEFT. Bad input
 raises :class:`lanempc.LanempcError` (with the valid names where a name was
@@ -66,6 +70,7 @@ from lanempc._lanempc import (
     controllers,
     generate_road,
     knob_names,
+    recovery_bound,
     road_options,
     run,
     scenarios,
@@ -85,6 +90,7 @@ __all__ = [
     "controllers",
     "generate_road",
     "knob_names",
+    "recovery_bound",
     "road_options",
     "run",
     "scenarios",
