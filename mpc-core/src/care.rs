@@ -31,8 +31,9 @@
 //! [`NEWTON_STEPS`] Newton–Kleinman steps (each a Lyapunov equation of the
 //! closed loop, [`lyapunov`]); the iterate with the smallest residual is
 //! kept. It is accepted only if `A − BK` is Hurwitz (every eigenvalue's real
-//! part below −1e-10 times the matrix's norm) and the relative residual is at
-//! most 1e-8; otherwise [`MpcError::Numerical`].
+//! part below −1e-10 times the matrix's norm, by a bounded Schur iteration,
+//! or by Lyapunov's theorem where that does not converge) and the relative
+//! residual is at most 1e-8; otherwise [`MpcError::Numerical`].
 //!
 //! Both functions allocate (the `2N × 2N` Hamiltonian, the `N² × N²`
 //! Kronecker system): they are for design time, not for a control step.
@@ -40,8 +41,13 @@
 use crate::MpcError;
 use nalgebra::{Cholesky, DMatrix, SMatrix};
 
-/// Newton–Kleinman polishing steps after the sign iteration.
-pub const NEWTON_STEPS: usize = 4;
+/// Most Newton–Kleinman polishing steps after the sign iteration. On
+/// weakly controllable systems (`‖P‖` up to 1e7) the sign iteration's
+/// subspace can be far from the solution; Newton's method then needs more
+/// steps from it (4 were not enough).
+pub const NEWTON_STEPS: usize = 30;
+/// Relative residual below which the polishing stops.
+const NEWTON_DONE: f64 = 1e-15;
 /// Most sign-function iterations (quadratic convergence needs 10–30).
 const MAX_SIGN_ITERATIONS: usize = 100;
 /// Relative step tolerance of the sign iteration.
@@ -122,6 +128,9 @@ pub fn care<const N: usize, const M: usize>(
     let gain = |p: &SMatrix<f64, N, N>| r_inv * (b.transpose() * p + s.transpose());
     let mut best = (care_residual(a, b, q, r, s, &p), p);
     for _ in 0..NEWTON_STEPS {
+        if best.0 <= NEWTON_DONE {
+            break;
+        }
         let k = gain(&p);
         let acl = a - b * k;
         let qk = q - s * k - k.transpose() * s.transpose() + k.transpose() * r * k;
@@ -266,7 +275,11 @@ fn validate<const N: usize, const M: usize>(
             "care: Q and R must be symmetric".into(),
         ));
     }
-    let min_eig = joint.symmetric_eigenvalues().min();
+    let min_eig = joint
+        .try_symmetric_eigen(f64::EPSILON, 10_000)
+        .ok_or_else(|| MpcError::Numerical("care: eigenvalues of the joint weight failed".into()))?
+        .eigenvalues
+        .min();
     if min_eig < -1e-12 * scale {
         return Err(MpcError::InvalidConfig(format!(
             "care: the joint weight [Q S; Sᵀ R] must be positive semidefinite (smallest eigenvalue {min_eig:.3e})"
@@ -275,21 +288,26 @@ fn validate<const N: usize, const M: usize>(
     Ok(())
 }
 
-/// Checks that every eigenvalue of `acl` has a negative real part.
+/// Checks that every eigenvalue of `acl` has a negative real part: by a
+/// bounded Schur iteration, or where that does not converge (nalgebra's
+/// unbounded one never returned on the closed loop of an intermediate
+/// solution of the system in the test
+/// `weakly_controllable_system_is_solved_in_bounded_time`), by Lyapunov's
+/// theorem (`aclᵀX + X acl = −I` has a positive definite solution).
 fn check_hurwitz<const N: usize>(acl: &SMatrix<f64, N, N>) -> Result<(), MpcError> {
     let d = DMatrix::from_iterator(N, N, acl.iter().copied());
     let tol = 1e-10 * d.norm().max(1.0);
-    let worst = d
-        .complex_eigenvalues()
-        .iter()
-        .map(|z| z.re)
-        .fold(f64::NEG_INFINITY, f64::max);
-    if worst < -tol {
+    let stable = match d.try_schur(f64::EPSILON, 10_000) {
+        Some(schur) => schur.complex_eigenvalues().iter().all(|z| z.re < -tol),
+        None => lyapunov(acl, &SMatrix::<f64, N, N>::identity())
+            .ok()
+            .and_then(Cholesky::new)
+            .is_some(),
+    };
+    if stable {
         Ok(())
     } else {
-        Err(MpcError::Numerical(format!(
-            "care: closed loop not stable (eigenvalue real part {worst:.3e})"
-        )))
+        Err(MpcError::Numerical("care: closed loop not stable".into()))
     }
 }
 
@@ -344,6 +362,54 @@ mod tests {
         .unwrap();
         assert!((with.p - without.p).norm() <= 1e-9 * with.p.norm());
         assert!((with.k - (without.k + shift.transpose())).norm() <= 1e-9 * with.k.norm());
+    }
+
+    /// A weakly controllable system (a random one of a property test: the
+    /// controllability matrix's determinant is about 0.012, with a cross
+    /// weight). Four Newton steps after the sign iteration left a relative
+    /// residual of 3e-7 (an error), and before the Schur iteration was
+    /// bounded the stability check of an intermediate closed loop never
+    /// returned.
+    #[test]
+    fn weakly_controllable_system_is_solved_in_bounded_time() {
+        let a = Matrix3::<f64>::new(
+            1.0336879272140387,
+            0.4093328036856315,
+            0.7165736212203352,
+            0.7856017823421259,
+            1.224746940384076,
+            1.4635066152376859,
+            0.0,
+            1.3040360905830262,
+            -0.6113159113386417,
+        );
+        let b = Vector3::new(
+            0.0024045460573703823,
+            0.1978816436034286,
+            -0.15383611663077099,
+        );
+        let q = Matrix3::from_diagonal(&Vector3::new(
+            2.584026217535149,
+            2.083005042113479,
+            2.768538255667838,
+        ));
+        let r: f64 = 9.993483481949953;
+        let s = Vector3::new(0.5536729483556773, 0.41060354604586025, -0.5838761298354341)
+            * (0.5 * 2.083005042113479 * r).sqrt();
+        let ctrb = Matrix3::from_columns(&[b, a * b, a * a * b]);
+        assert!(ctrb.determinant().abs() < 0.02);
+        let r = Matrix1::new(r);
+        let sol = care(&a, &b, &q, &r, &s).unwrap();
+        assert!(care_residual(&a, &b, &q, &r, &s, &sol.p) <= 1e-8);
+        // Hurwitz by Routh-Hurwitz on s³ + c₂s² + c₁s + c₀.
+        let acl = a - b * sol.k;
+        let c2 = -acl.trace();
+        let c1 = acl[(0, 0)] * acl[(1, 1)] - acl[(0, 1)] * acl[(1, 0)] + acl[(0, 0)] * acl[(2, 2)]
+            - acl[(0, 2)] * acl[(2, 0)]
+            + acl[(1, 1)] * acl[(2, 2)]
+            - acl[(1, 2)] * acl[(2, 1)];
+        let c0 = -acl.determinant();
+        assert!(c2 > 0.0 && c0 > 0.0 && c2 * c1 > c0, "{c2} {c1} {c0}");
     }
 
     #[test]

@@ -204,6 +204,8 @@ impl RecoveryProblem {
         let int_e = (x0.transpose() * lyapunov(&acl, &e)? * x0)[0];
         let int_ya = (x0.transpose() * lyapunov(&acl, &(ya.transpose() * ya))? * x0)[0];
         let slowest = nalgebra::DMatrix::from_iterator(4, 4, acl.iter().copied())
+            .try_schur(f64::EPSILON, 10_000)
+            .ok_or_else(|| TestbedError::config("bound: Schur decomposition failed"))?
             .complex_eigenvalues()
             .iter()
             .map(|z| z.re)
