@@ -37,7 +37,7 @@
 //!   over each period and so can only lower it. A run can therefore sit a
 //!   few per cent below the continuous bound; the tests allow 3 %.
 
-use mpc_core::care::{care, lyapunov};
+use mpc_core::care::{care, lyapunov, ContinuousRiccati};
 use nalgebra::{Matrix1, Matrix4, RowVector4, Vector4};
 use vehicle_models::models::lateral_error::{LateralErrorModel, E_PSI, E_Y};
 use vehicle_models::VehicleParams;
@@ -174,12 +174,31 @@ impl RecoveryProblem {
         x
     }
 
-    /// The weights of the cost `e_y² + ρ ψ̈²`: `(Q, R, S)`.
-    fn weights(&self, rho: f64) -> Result<(Matrix4<f64>, f64, Vector4<f64>), TestbedError> {
-        let (_, _, c, d) = self.model()?;
+    /// The weights of the cost `e_y² + ρ ψ̈²` on the model `lin`: `(Q, R, S)`.
+    fn weights(lin: &Linear, rho: f64) -> (Matrix4<f64>, f64, Vector4<f64>) {
+        let (_, _, c, d) = *lin;
         let mut q = c.transpose() * c * rho;
         q[(E_Y, E_Y)] += 1.0;
-        Ok((q, rho * d * d, c.transpose() * (rho * d)))
+        (q, rho * d * d, c.transpose() * (rho * d))
+    }
+
+    /// The infinite-horizon optimum of weight `rho` on the model `lin`: the
+    /// CARE solution, its closed loop and the yaw acceleration's row
+    /// `a₃ᵀ − b₃K` along it.
+    fn optimum(
+        lin: &Linear,
+        rho: f64,
+    ) -> Result<(ContinuousRiccati<4, 1>, Matrix4<f64>, RowVector4<f64>), TestbedError> {
+        let (a, b, c, d) = *lin;
+        let (q, r, s) = Self::weights(lin, rho);
+        let sol = care(&a, &b, &q, &Matrix1::new(r), &s)?;
+        Ok((sol, a - b * sol.k, c - sol.k * d))
+    }
+
+    /// `∫₀^∞ (c x)² dt` from `x₀` along `ẋ = acl x` (Hurwitz).
+    fn integral(&self, acl: &Matrix4<f64>, c: &RowVector4<f64>) -> Result<f64, TestbedError> {
+        let x0 = self.x0();
+        Ok((x0.transpose() * lyapunov(acl, &(c.transpose() * c))? * x0)[0])
     }
 
     /// The infinite-horizon optimum for weight `rho` (> 0, finite).
@@ -193,16 +212,12 @@ impl RecoveryProblem {
                 "bound: rho must be positive and finite, got {rho}"
             )));
         }
-        let (a, b, c, d) = self.model()?;
-        let (q, r, s) = self.weights(rho)?;
-        let sol = care(&a, &b, &q, &Matrix1::new(r), &s)?;
-        let acl = a - b * sol.k;
+        let (sol, acl, ya) = Self::optimum(&self.model()?, rho)?;
         let x0 = self.x0();
-        let mut e = Matrix4::zeros();
-        e[(E_Y, E_Y)] = 1.0;
-        let ya = c - sol.k * d;
-        let int_e = (x0.transpose() * lyapunov(&acl, &e)? * x0)[0];
-        let int_ya = (x0.transpose() * lyapunov(&acl, &(ya.transpose() * ya))? * x0)[0];
+        let mut e = RowVector4::zeros();
+        e[E_Y] = 1.0;
+        let int_e = self.integral(&acl, &e)?;
+        let int_ya = self.integral(&acl, &ya)?;
         let slowest = nalgebra::DMatrix::from_iterator(4, 4, acl.iter().copied())
             .try_schur(f64::EPSILON, 10_000)
             .ok_or_else(|| TestbedError::config("bound: Schur decomposition failed"))?
@@ -235,8 +250,9 @@ impl RecoveryProblem {
         if duration_s > RDE_MAX_T_S {
             return self.front_point(rho).map(|f| f.cost);
         }
-        let (a, b, _, _) = self.model()?;
-        let (q, r, s) = self.weights(rho)?;
+        let lin = self.model()?;
+        let (a, b, _, _) = lin;
+        let (q, r, s) = Self::weights(&lin, rho);
         let rhs = |p: &Matrix4<f64>| {
             let pbs = p * b + s;
             a.transpose() * p + p * a - pbs * pbs.transpose() / r + q
@@ -277,12 +293,15 @@ impl RecoveryProblem {
                 "bound: rms_yaw_accel must be finite and >= 0, got {rms_yaw_accel}"
             )));
         }
+        self.validate()?;
+        let lin = self.model()?;
         let budget = rms_yaw_accel * rms_yaw_accel * duration_s;
         // ∫ψ̈² of the optimum falls as ρ grows: bisection on log10 ρ.
         let (mut lo, mut hi) = LOG_RHO_RANGE;
         for _ in 0..BISECTION_STEPS {
             let mid = 0.5 * (lo + hi);
-            if self.front_point(10f64.powf(mid))?.int_yaw_accel_sq > budget {
+            let (_, acl, ya) = Self::optimum(&lin, 10f64.powf(mid))?;
+            if self.integral(&acl, &ya)? > budget {
                 lo = mid;
             } else {
                 hi = mid;
@@ -344,7 +363,7 @@ mod tests {
         let rho = 3e-3;
         let f = p.front_point(rho).unwrap();
         let (a, b, c, d) = p.model().unwrap();
-        let (q, r, s) = p.weights(rho).unwrap();
+        let (q, r, s) = RecoveryProblem::weights(&(a, b, c, d), rho);
         let k = care(&a, &b, &q, &Matrix1::new(r), &s).unwrap().k;
         let acl = a - b * k;
         let ya = c - k * d;

@@ -447,21 +447,21 @@ fn seed_bounds(scenarios: &[Scenario], summaries: &[Summary]) -> (Vec<SeedBound>
         let (Some(m), Some(p)) = (summary.controller("mpc"), summary.controller("pid")) else {
             continue;
         };
-        let prob = match RecoveryProblem::for_scenario(sc) {
-            Ok(Some(prob)) => prob,
+        // The bounds at PID's and at MPC's smoothness.
+        let bounds = RecoveryProblem::for_scenario(sc).and_then(|prob| {
+            prob.map(|prob| {
+                let at = |c: &ControllerSummary| {
+                    prob.min_rmse(c.duration_s, c.rms_yaw_accel_radps2)
+                        .map(|b| b.rmse_lateral_m)
+                };
+                Ok((at(p)?, at(m)?))
+            })
+            .transpose()
+        });
+        let (bp, bm) = match bounds {
+            Ok(Some(b)) => b,
             Ok(None) => continue,
             Err(e) => {
-                text.push_str(&format!("- {}: bound not computed ({e})\n", sc.name));
-                continue;
-            }
-        };
-        let bound = |c: &ControllerSummary| {
-            prob.min_rmse(c.duration_s, c.rms_yaw_accel_radps2)
-                .map(|b| b.rmse_lateral_m)
-        };
-        let (bp, bm) = match (bound(p), bound(m)) {
-            (Ok(bp), Ok(bm)) => (bp, bm),
-            (Err(e), _) | (_, Err(e)) => {
                 text.push_str(&format!("- {}: bound not computed ({e})\n", sc.name));
                 continue;
             }
